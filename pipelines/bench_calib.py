@@ -3,8 +3,9 @@
 For each evaluation seed (default 0; evaluation seeds are 0–99, the discriminator trains on 1000+):
 
 1. simulate the scenario (``radlog simulate``; reused when the capture directory exists);
-2. make the camera detections from the simulator's labels (tight silhouette boxes of objects at least 30 %
-   visible, imported with ``--camera-detector import:`` — the benchmark's stand-in for a camera detector;
+2. the camera detections: the built-in detector (``--camera-detector builtin``, the default, as ``radlog
+   calibrate`` runs), or the simulator's labels (``labels``: tight silhouette boxes of objects at least 30 %
+   visible, imported with ``--camera-detector import:`` — a perfect camera detector, to isolate the radar side;
    calibrate itself never reads the labels);
 3. run ``radlog calibrate`` in process (timed), with the labels given for scoring the matches only;
 4. report: rotation and translation errors against ground_truth.json; matching precision and recall; the
@@ -50,8 +51,52 @@ def _project(points: np.ndarray, R: np.ndarray, t: np.ndarray, intr) -> np.ndarr
     return project_points(points @ R.T + t, intr).uv_px
 
 
+def _object_centres(run, truth, n: int) -> np.ndarray:  # type: ignore[no-untyped-def]
+    """``[n, 3]`` per pair row: the 3D centre (radar frame) of the labelled object of a correct pair, else NaN."""
+    out = np.full((n, 3), np.nan)
+    k = 0
+    for frame, image, rows, cols in run.match.emitted:
+        rid, cid = truth.radar_ids(frame), truth.camera_ids(image)
+        objs = {int(o["object_id"]): o for o in truth.radar.get(frame.frame_index, [])}
+        for r, c in zip(rows, cols, strict=True):
+            if k < n and rid[r] >= 0 and rid[r] == cid[c] and int(rid[r]) in objs:
+                out[k] = objs[int(rid[r])]["box3d_radar"]["center_m"]
+            k += 1
+    return out
+
+
+def _oracle(pts, uv, centres, R_gt, t_gt, intr, solver_cfg, sigmas=None) -> dict:  # type: ignore[no-untyped-def]  # noqa: N803
+    """Scoring-only diagnostic on the correctly matched pairs: the solve with the measured pairs, with the radar
+    points replaced by the objects' true centres, and with the pixels replaced by the centres' true images.
+    It tells which side of the correspondences limits the accuracy."""
+    from radlog.geometry.metrics import rotation_error_deg, translation_error_m
+    from radlog.geometry.pnp import PairSigmas, solve_extrinsic
+
+    ok = np.all(np.isfinite(centres), axis=1)
+    sig = None if sigmas is None else PairSigmas(*(sigmas[ok, i] for i in range(5)))
+    if ok.sum() < 20:
+        return {}
+    uv_true = _project(centres[ok], R_gt, t_gt, intr)
+    out = {"pairs": int(ok.sum())}
+    for name, p3, p2 in (
+        ("measured", pts[ok], uv[ok]),
+        ("true_radar_points", centres[ok], uv[ok]),
+        ("true_pixels", pts[ok], uv_true),
+    ):
+        try:
+            sol = solve_extrinsic(p3, p2, intr, solver_cfg, sigmas=sig)
+        except Exception as err:
+            out[name] = {"error": str(err)}
+            continue
+        out[name] = {
+            "rotation_error_deg": rotation_error_deg(sol.R_camera_radar, R_gt),
+            "translation_error_cm": 100 * translation_error_m(sol.t_camera_radar_m, t_gt),
+        }
+    return out
+
+
 def bench_seed(seed: int, args: argparse.Namespace) -> dict:
-    from radlog.calib.pairs_table import pairs_from_messages
+    from radlog.calib.pairs_table import pairs_arrays, pairs_from_messages
     from radlog.geometry.metrics import rotation_error_deg, translation_error_m
     from radlog.geometry.pnp import SolverConfig
     from radlog.logio.reader import open_log
@@ -73,14 +118,18 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         scenario = ScenarioConfig(scenario=args.scenario, seed=seed, duration_s=args.seconds)
         run_simulate(SimulateConfig(scenario=scenario), cap, force=True, quiet=True)
         print(f"seed {seed}: simulated {args.seconds:g} s in {time.perf_counter() - t:.0f} s", file=sys.stderr)
-    dets = cap.parent / f"{cap.name}.dets.csv"
-    import_csv_from_labels(cap / "labels.jsonl", dets)
+    camera = "builtin"
+    if args.camera_detector == "labels":
+        dets = cap.parent / f"{cap.name}.dets.csv"
+        import_csv_from_labels(cap / "labels.jsonl", dets)
+        camera = f"import:{dets}"
     out_json, out_log = cap.parent / f"{cap.name}.extrinsic.json", cap.parent / f"{cap.name}.calib.mcap"
     cfg = CalibrateConfig(
         ingest=IngestConfig(capture_dir=str(cap)),
-        detect=detect_config_for(f"import:{dets}", load_discriminator(None)),
-        match=MatchStageConfig(),
-        solve=SolveStageConfig(solver=SolverConfig(sampling=args.sampling)),
+        detect=detect_config_for(camera, load_discriminator(None)),
+        match=MatchStageConfig(point_model=args.point_model),
+        solve=SolveStageConfig(solver=SolverConfig(sampling=args.sampling), pair_sigmas=not args.no_pair_sigmas),
+        threads=args.threads,
     )
     t0 = time.perf_counter()
     run = run_calibrate(cfg, json_path=str(out_json), output=str(out_log), labels=str(cap / "labels.jsonl"), quiet=True)
@@ -107,6 +156,16 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
                 "rotation_error_deg": rotation_error_deg(sol[0], R_gt),
                 "translation_error_cm": 100 * translation_error_m(sol[1], t_gt),
             }
+    oracle = _oracle(
+        pts,
+        uv,
+        _object_centres(run, GroundTruth(cap / "labels.jsonl"), len(df)),
+        R_gt,
+        t_gt,
+        intr,
+        SolverConfig(sampling="all"),
+        None if args.no_pair_sigmas else pairs_arrays(df).sigmas,
+    )
     rot = rotation_error_deg(R, R_gt)
     best_cv = min((v["rotation_error_deg"] for v in cv.values() if v), default=float("nan"))
     s = run.score
@@ -114,6 +173,10 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         "seed": seed,
         "scenario": args.scenario,
         "seconds": args.seconds,
+        "camera_detector": args.camera_detector,
+        "point_model": args.point_model or "shipped",
+        "pair_sigmas": not args.no_pair_sigmas,
+        "threads": args.threads,
         "rotation_error_deg": rot,
         "translation_error_cm": 100 * translation_error_m(t, t_gt),
         "match_precision": s.precision if s else None,
@@ -126,6 +189,7 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         "noise_floor_rms_px": floor,
         "inlier_rmsre_over_floor": ext["rmsre_px"]["inliers"] / floor if floor == floor else None,
         "opencv": cv,
+        "oracle_correct_pairs": oracle,
         "rotation_error_ratio_radlog_over_best_opencv": rot / best_cv if best_cv == best_cv else None,
         "calibrate_wall_s": wall,
         "realtime_factor": args.seconds / wall,
@@ -152,6 +216,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--scenario", default="parking-lot")
     parser.add_argument("--work", default="/tmp/bench_calib", help="capture directories and outputs")
     parser.add_argument("--sampling", default="all", choices=["blocks", "all"])
+    parser.add_argument("--camera-detector", default="builtin", choices=["builtin", "labels"])
+    parser.add_argument("--point-model", default=None, help="point-model JSON (default: shipped; 'prior')")
+    parser.add_argument("--no-pair-sigmas", action="store_true", help="solve with the global noise model only")
+    parser.add_argument("--threads", type=int, default=2, choices=[1, 2], help="calibrate's pipeline threads")
     parser.add_argument("--opencv-thresholds", type=float, nargs="+", default=[8.0, 20.0])
     parser.add_argument("--json", default=None, help="write the results here")
     args = parser.parse_args(argv)

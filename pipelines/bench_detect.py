@@ -49,7 +49,26 @@ def _centre_ap(preds: list[tuple[np.ndarray, np.ndarray]], truths: list[np.ndarr
     return float(np.sum((rec - np.concatenate([[0.0], rec[:-1]])) * mprec))
 
 
-def _detect_fps(samples: list, n_frames: int, detector: str) -> float:
+def _per_class_ap(
+    preds: list[tuple[np.ndarray, np.ndarray]],
+    pred_cls: list[np.ndarray],
+    truths: list[np.ndarray],
+    truth_cls: list[np.ndarray],
+) -> dict[str, dict[str, float]]:
+    """AP@0.5 of each class: the predictions of that class against the labelled boxes of that class."""
+    from radlog.models.radar_dataset import CLASSES
+    from radlog.models.radar_train import average_precision
+
+    out = {}
+    for k, name in enumerate(CLASSES):
+        p = [(b[c == k], sc[c == k]) for (b, sc), c in zip(preds, pred_cls, strict=True)]
+        t = [tb[tc == k] for tb, tc in zip(truths, truth_cls, strict=True)]
+        r = average_precision(p, t, 0.5)
+        out[name] = {"ap": r["ap"], "recall": r["recall"], "num_true": r["num_true"]}
+    return out
+
+
+def _detect_fps(samples: list, n_frames: int, detector: str, weights: str = "") -> float:
     """frames/s of ``radlog detect --radar-detector DETECTOR`` on a /radar/rad log of ``n_frames`` cubes."""
     from radlog._proto import RadCube_pb2
     from radlog.logio import Topic, open_output
@@ -72,7 +91,7 @@ def _detect_fps(samples: list, n_frames: int, detector: str) -> float:
                     msg.elevation_rad = s.elevation_rad.astype("<f2").tobytes()
                     msg.elevation_shape.extend(s.elevation_rad.shape)
                 w.write(Topic.RADAR_RAD, msg, t_ns)
-        cfg = DetectStageConfig(radar_detector=detector)
+        cfg = DetectStageConfig(radar_detector=detector, radar_weights=weights)
         run_detect(cfg, str(log), str(Path(d) / "warm.mcap"), quiet=True)  # model load, page cache
         t0 = time.perf_counter()
         stage = run_detect(cfg, str(log), str(Path(d) / "det.mcap"), quiet=True)
@@ -86,6 +105,7 @@ def main() -> int:
     ap.add_argument("--stride", type=int, default=4)
     ap.add_argument("--fps-frames", type=int, default=60)
     ap.add_argument("--json", default="", help="also write the results here")
+    ap.add_argument("--radar-weights", default="", help="YOLO weights (default: the shipped ones)")
     args = ap.parse_args()
 
     from radlog.radar.dsp import import_torch
@@ -97,8 +117,8 @@ def main() -> int:
     from radlog.models.radar_yolo import RadarYoloDetector, boxes_to_objects, default_detector_path
     from radlog.radar.cfar import CfarParams, detect_cube
 
-    torch.set_num_threads(2)
-    yolo = RadarYoloDetector.load(default_detector_path(), threshold=0.05)
+    torch.set_num_threads(1)  # as radlog detect (DetectStageConfig.threads)
+    yolo = RadarYoloDetector.load(args.radar_weights or default_detector_path(), threshold=0.05)
     feats = RadarFeatureExtractor.load(default_features_path())
     data = RadarDataConfig(scenarios=("street",), seconds=args.seconds, frame_stride=args.stride)
     samples = []
@@ -108,6 +128,9 @@ def main() -> int:
             return 2
         samples.extend(synthesize_samples("street", seed, data))
     y_pred, c_pred, y_xy, c_xy, truth_bev, truth_xy = [], [], [], [], [], []
+    y_cls: list[np.ndarray] = []
+    c_cls: list[np.ndarray] = []
+    truth_cls: list[np.ndarray] = []
     feat_hits = feat_total = match_hits = match_total = 0
     t_yolo = t_cfar = 0.0
     for s in samples:
@@ -120,11 +143,16 @@ def main() -> int:
         t_yolo += time.perf_counter() - t0
         pb = bev_boxes(obj.bins[:, :4], s.range_m, s.azimuth_sin)
         y_pred.append((pb, obj.score))
+        y_cls.append(boxes.cls)
+        truth_cls.append(s.classes)
         y_xy.append((obj.xyz_m[:, :2], obj.score))
         t0 = time.perf_counter()
         cf = detect_cube(s.power, s.range_m, s.azimuth_sin, s.velocity_mps, CfarParams(), elevation_rad=s.elevation_rad)
         t_cfar += time.perf_counter() - t0
         c_pred.append((bev_boxes(cf.bins[:, :4], s.range_m, s.azimuth_sin), cf.score))
+        # CFAR's classes: the 3D-CNN features' (what `radlog detect --radar-detector cfar` writes)
+        _, cprob = feats.features(s.power, cf.bins[:, :4], s.range_m, s.azimuth_sin)
+        c_cls.append(cprob.argmax(1) if len(cprob) else np.zeros(0, np.int64))
         c_xy.append((cf.xyz_m[:, :2], cf.score))
         if len(s.boxes):
             _, prob = feats.features(s.power, s.boxes, s.range_m, s.azimuth_sin)
@@ -145,6 +173,8 @@ def main() -> int:
         "labelled_objects": int(sum(len(t) for t in truth_bev)),
         "yolo_bev_ap50": average_precision(y_pred, truth_bev, 0.5),
         "cfar_bev_ap50": average_precision(c_pred, truth_bev, 0.5),
+        "yolo_bev_ap50_per_class": _per_class_ap(y_pred, y_cls, truth_bev, truth_cls),
+        "cfar_bev_ap50_per_class": _per_class_ap(c_pred, c_cls, truth_bev, truth_cls),
         "yolo_centre_ap_1m": _centre_ap(y_xy, truth_xy),
         "cfar_centre_ap_1m": _centre_ap(c_xy, truth_xy),
         "features_accuracy_labelled_boxes": feat_hits / max(feat_total, 1),
@@ -152,7 +182,7 @@ def main() -> int:
         "features_objects": feat_total,
         "yolo_core_frames_per_s": n / t_yolo,
         "cfar_core_frames_per_s": n / t_cfar,
-        "detect_stage_frames_per_s_yolo": _detect_fps(samples, args.fps_frames, "yolo"),
+        "detect_stage_frames_per_s_yolo": _detect_fps(samples, args.fps_frames, "yolo", args.radar_weights),
         "detect_stage_frames_per_s_cfar": _detect_fps(samples, args.fps_frames, "cfar"),
     }
     print(json.dumps(res, indent=2))

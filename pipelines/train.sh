@@ -12,12 +12,13 @@ nice -n 10 radlog train camera-detector --seeds 1000-1029 --eval-seeds 0-4 --fra
   --seed 0 --out "$W/camera_detector.pt" --embedding-out "$W/image_embedding.pt"
 
 # --- radar: the YOLO-style RAD detector (radar-yolo-v1) and the 3D-CNN features (radar-3dcnn-v1) -----------
-# Simulated radar-only frames of seeds 1000-1023 (street / parking-lot alternating, 10 s each, every 4th frame:
-# 1800 frames, ~12.9k labelled boxes); metrics on held-out street seeds 0-3 (300 frames, 3004 boxes). Both
-# trainings share the simulated data through the cache folder; each ends its schedule within --max-minutes.
+# Simulated radar-only frames (street / parking-lot alternating, 10 s each, every 4th frame); metrics on held-out
+# street seeds 0-3 (300 frames, 3004 boxes). The detector: seeds 1000-1047 (3600 frames, 25.5k boxes), 12 epochs
+# (~14 min on a busy 2-core CPU, one thread; the neighbour cells of each box centre learn its box too).
+# The features: seeds 1000-1023 (1800 frames, 12.9k boxes). Each training ends its schedule within --max-minutes.
 RADAR_CACHE="${RADAR_CACHE:-${TMPDIR:-/tmp}/radlog-radar-train-cache}"
-nice -n 10 radlog train radar-detector --seeds 1000-1023 --eval-seeds 0-3 --cache "$RADAR_CACHE" \
-  --max-minutes 20 --out "$W/radar_detector.pt"
+nice -n 10 radlog train radar-detector --seeds 1000-1047 --eval-seeds 0-3 --cache "$RADAR_CACHE" \
+  --max-minutes 25 --threads 1 --out "$W/radar_detector.pt"
 nice -n 10 radlog train radar-features --seeds 1000-1023 --eval-seeds 0-3 --cache "$RADAR_CACHE" \
   --max-minutes 12 --out "$W/radar_features.pt"
 
@@ -28,3 +29,14 @@ nice -n 10 radlog train radar-features --seeds 1000-1023 --eval-seeds 0-3 --cach
 DISC_WORK="${DISC_WORK:-${TMPDIR:-/tmp}/radlog-discriminator-train}"
 nice -n 10 radlog train discriminator --seeds 1000-1005 --seconds 8 --epochs 60 --threads 2 \
   --radar-features auto --camera-embedding crop-cnn-v1 --work "$DISC_WORK" --out "$W/discriminator.pt"
+
+# --- the point-pair model (point-model-v1: plain JSON): per class, where CFAR's radar point and the built-in
+# camera detector's box centre lie from the object's 3D centre, and their spreads. Detect logs of parking-lot and
+# street seeds 1000-1005 (8 s each; the parking-lot captures are shared with the discriminator's work folder).
+PM_WORK="${PM_WORK:-${TMPDIR:-/tmp}/radlog-point-model-train}"
+mkdir -p "$PM_WORK"
+for s in 1000 1001 1002 1003 1004 1005; do
+  [ -e "$PM_WORK/parking-lot-$s" ] || ln -s "$(cd "$DISC_WORK" && pwd)/parking-lot-$s" "$PM_WORK/parking-lot-$s"
+done
+nice -n 10 radlog train point-model --seeds 1000-1005 --scenarios parking-lot,street --seconds 8 \
+  --work "$PM_WORK" --out "$W/point_model.json"

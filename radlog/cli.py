@@ -7,7 +7,9 @@ radlog's errors to exit codes (DESIGN.md "Stage I/O rules"):
 * 0 success;
 * 2 bad usage or bad input: one line ``radlog: error: ...`` on stderr, no traceback unless ``--debug``;
 * 1 a run that could not reach a result, with the reason;
-* 130 interrupted (Ctrl-C); the stage's atomic output leaves no file behind.
+* 130 interrupted (Ctrl-C), 143 terminated (SIGTERM): one line, no traceback; the stage's atomic output
+  leaves no file behind;
+* 141 the reader of our stdout went away (``radlog rad x.mcap -o - | head``): no message, no traceback.
 
 Command modules import their heavy dependencies (numpy, torch, cv2, ...) inside the command body,
 so that ``radlog --help`` stays fast.
@@ -17,7 +19,10 @@ from __future__ import annotations
 
 import functools
 import importlib
+import os
+import signal
 import sys
+import threading
 import traceback
 from collections.abc import Callable
 from typing import Annotated, Any, NoReturn
@@ -46,6 +51,29 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
 ``typer.Typer`` for a command group (``radlog export rerun``, ``radlog train radar-detector``)."""
 
 EXIT_INTERRUPTED = 130
+EXIT_TERMINATED = 143
+EXIT_BROKEN_PIPE = 141
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that outputs are cleaned up as for Ctrl-C."""
+
+
+def _on_sigterm(signum: int, frame: Any) -> None:
+    raise Terminated()
+
+
+def _silence_stdout() -> None:
+    """Flush stdout; if its reader is gone, point it at /dev/null so the interpreter's exit flush is quiet."""
+    try:
+        sys.stdout.flush()
+    except (OSError, ValueError):
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+            os.close(devnull)
+        except (OSError, ValueError):
+            pass
 
 
 class _State:
@@ -83,20 +111,37 @@ def _guarded(func: Callable[..., Any]) -> Callable[..., Any]:
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
+        old_sigterm: Any = None
+        if threading.current_thread() is threading.main_thread():
+            try:
+                if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+                    old_sigterm = signal.signal(signal.SIGTERM, _on_sigterm)
+            except ValueError:
+                old_sigterm = None
         try:
             return func(*args, **kwargs)
         except RadlogError as err:
             if _State.debug:
                 traceback.print_exc()
+            _silence_stdout()
             fail(str(err), err.exit_code)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as err:
             if _State.debug:
                 traceback.print_exc()
-            print("radlog: interrupted", file=sys.stderr)
-            raise SystemExit(EXIT_INTERRUPTED) from None
+            _silence_stdout()
+            terminated = isinstance(err, Terminated)
+            print(f"radlog: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
+            raise SystemExit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED) from None
         except BrokenPipeError:
             # The reader of our stdout went away (e.g. `| head`): stop quietly.
-            raise SystemExit(1) from None
+            _silence_stdout()
+            raise SystemExit(EXIT_BROKEN_PIPE) from None
+        finally:
+            if old_sigterm is not None:
+                try:
+                    signal.signal(signal.SIGTERM, old_sigterm)
+                except ValueError:
+                    pass
         return None
 
     return wrapper

@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any
 
 from radlog.audit.core import VERDICTS, AuditConfig, AuditRow, audit_log, column_types, is_capture_dir
 from radlog.errors import InputError, OutputError
-from radlog.fsutil import atomic_output_path
+from radlog.fsutil import atomic_write_parquet
 
 if TYPE_CHECKING:
     import polars as pl
@@ -227,8 +227,7 @@ def write_table(df: pl.DataFrame, path: str) -> None:
         raise OutputError(f"{target}: is a directory")
     if not target.parent.resolve().is_dir():
         raise OutputError(f"{target}: the folder {target.parent} does not exist")
-    with atomic_output_path(target) as tmp:
-        df.write_parquet(tmp)
+    atomic_write_parquet(target, df)
 
 
 def _fmt(value: float | None, spec: str) -> str:

@@ -67,6 +67,20 @@ class MatchConfig:
     """Sliding window of the votes (radar frames)."""
     min_votes: int = 5
     """Votes a (radar track, camera track) pair needs in the window before it yields correspondences."""
+    lookahead_frames: int = 0
+    """Frames after a frame whose votes count in its decision (0: causal, decided at once); the window then
+    spans ``window_frames - 1 - lookahead_frames`` frames before it and ``lookahead_frames`` after.  On the
+    held-out parking-lot minute, 7 raised recall 0.698 -> 0.711 and lowered precision 0.885 -> 0.864."""
+
+    border_margin_px: float = 2.0
+    """A box within this many px of the image border is cut by it: its centre is not the image of the object's
+    centre, so it yields no correspondence (it is still tracked and matched).  Negative: keep every box."""
+
+    @property
+    def lookahead(self) -> int:
+        """The lookahead in frames."""
+        return self.lookahead_frames
+
     radar_gate_m: float = 2.0
     """Radar track association: largest distance (m, x/y plane) from the predicted position."""
     vote_gate_m: float = 1.5
@@ -90,6 +104,10 @@ class MatchConfig:
             raise ConfigError(f"match threshold must be in (0, 1), got {self.threshold}")
         if self.window_frames < 1 or self.min_votes < 1 or self.min_votes > self.window_frames:
             raise ConfigError(f"votes: need 1 <= min_votes ({self.min_votes}) <= window_frames ({self.window_frames})")
+        if not 0 <= self.lookahead < self.window_frames:
+            raise ConfigError(
+                f"lookahead: need 0 <= lookahead ({self.lookahead_frames}) < window_frames ({self.window_frames})"
+            )
         if self.radar_gate_m <= 0 or self.bearing_sigma_rad <= 0:
             raise ConfigError("radar gate and bearing sigma must be > 0")
         if not 0.0 < self.box_min_iou < 1.0:

@@ -2,26 +2,54 @@
 
 Pure numpy (no I/O).  :func:`window_bounds` cuts the pairs' time span into windows of ``window_s`` seconds that
 advance by ``step_s``; :func:`solve_windows` solves each window with :func:`radlog.geometry.pnp.solve_extrinsic`
-and feeds the estimates to a :class:`ChangeDetector`.
+and feeds the change-point test (:class:`ChangeDetector`).
 
-The change-point test (a CUSUM on normalised pose deviations) does not use the overlapping windows: a 30 s
-window moves only a sixth of the way towards a new mount per 5 s step, and overlapping estimates are correlated.
-It uses **detection blocks** instead: the pairs are cut into consecutive, disjoint blocks of ``detect_block_s``
-(default: half the step), each block is solved on its own, and
+The test does not use the overlapping windows: a 30 s window moves only a sixth of the way towards a new mount
+per 5 s step, and overlapping estimates are correlated.  It uses **detection blocks**: the pairs are cut into
+consecutive, disjoint blocks of ``detect_block_s`` (default: half the step), and each block with at least
+``min_block_pairs`` pairs gives one deviation from the reference.
 
-* block ``k`` gives ``(R_k, t_k)`` with covariance ``Σ_k`` of the left perturbation ``ξ = (δω, δt)`` (camera
-  frame; :mod:`radlog.geometry.uncertainty`), inflated by ``max(1, χ²/dof)`` when the residuals say the noise
-  model is optimistic;
-* the deviation from the reference ``(R_ref, t_ref, Σ_ref)`` is ``ξ_k = (log(R_k R_refᵀ), t_k − t_ref)`` and its
-  normalised size ``d²_k = ξ_kᵀ (Σ_k + Σ_ref)⁻¹ ξ_k`` (χ² with 6 degrees of freedom, mean 6, when nothing changed:
-  disjoint blocks are independent);
-* the CUSUM ``S_k = max(0, S_{k−1} + d²_k − κ)`` (``κ = drift``) raises an alarm when ``S_k > h``
-  (``h = threshold``); the change time is estimated as the end of the last block at which ``S`` was still 0;
-* reference ``running``: the information-weighted mean of the first ``reference_blocks`` blocks and then of the
-  in-control blocks (those after which ``S = 0``) since the last alarm, with the pooled covariance
-  ``(Σ Σ_k⁻¹)⁻¹``; after an alarm it restarts from the blocks that start after the alarm.
-  Reference ``nominal``: a given extrinsic (e.g. the log's /tf_static), taken as exact (``Σ_ref = 0``) unless a
-  covariance is given; the CUSUM is not reset, and an alarm is raised once per excursion above the threshold.
+Block estimates (``test``):
+
+* ``rotation`` (default): a 0.5° jump of the mount is a rotation, and over a few seconds of pairs the
+  translation is barely observed (its error leaks into a free 6-DOF block's rotation).  Each block is a robust
+  rotation-only fit (:func:`fit_rotation`: IRLS with a Cauchy loss on the residuals whitened by the radar noise
+  model, Mahalanobis gate, a weak prior that keeps the barely seen roll about the optical axis in check) about
+  a base pose — one full solve over the pairs of the reference's first ``reference_blocks`` blocks (or the
+  nominal) — with the translation held at the base's; the deviation is ``δω [3]`` (rad, camera frame, left
+  perturbation) with its covariance ``Σ_k`` (3×3, inflated by ``max(1, χ²/dof)``).
+* ``pose``: each block solved on its own (6-DOF), deviation ``ξ = (log(R_k R_refᵀ), t_k − t_ref)`` [6].
+
+Real pairs are not the independent Gaussian pairs the noise model describes: outliers come in bursts, and the
+same object is tracked over many frames, so its error (the box centre is not the radar's scattering centre)
+is shared by all its pairs and persists over blocks.  The plain χ² CUSUM on them raised false alarms on
+stable logs.  What makes the test robust:
+
+* **track debiasing** (``track_debias``, when the pairs carry their camera track): each pair's pixel is
+  corrected by its track's bias — the track's block-median residuals at the base pose over the earlier
+  in-control blocks, pair-weighted and exponentially forgotten (memory ``track_memory_s``), frozen while the
+  CUSUM is above 0 — so a block
+  measures how the *same* objects moved in the image; pairs of tracks not seen before are left out;
+* **per-axis self-normalisation**: ``d²_k = ξ_kᵀ (D (Σ_k + Σ_ref) D)⁻¹ ξ_k`` with
+  ``D = diag(√ĉ_j)``, ``ĉ_j ≥ 1`` the robust scale (:func:`robust_axis_scales`) of ``ξ_kj² / Σ_k,jj`` over the
+  blocks seen in control
+  (the reference blocks about their mean, leave-one-out corrected, then every block tested while the CUSUM
+  was at 0): the data, not the noise model, sets the scale of each axis (outlier blocks are clipped);
+* **clipped CUSUM**: ``S_k = max(0, S_{k−1} + min(d²_k, κ + c) − κ)`` (``κ = cusum_drift``,
+  ``c = cusum_cap``) raises an alarm when ``S_k > h`` (``h = cusum_threshold``); with ``c < h`` no single block
+  (a burst of mismatches, one badly tracked object) can raise an alarm: a change must persist over
+  ``⌈h / c⌉`` blocks or more;
+* blocks with fewer than ``min_block_pairs`` pairs (or inliers) are skipped;
+* the change time is estimated as the end of the last block at which ``S`` was still 0.
+
+Reference ``running``: the coordinate-wise median of the first ``reference_blocks`` blocks and then of the
+in-control blocks (those after which ``S = 0``) since the last alarm — robust to a wild block that claims a
+small covariance — with the pooled covariance ``(π/2) (Σ Σ_k⁻¹)⁻¹``; after an alarm it restarts from the
+blocks that start after the alarm.  Reference
+``nominal``: a given extrinsic (e.g. the log's /tf_static), taken as exact (``Σ_ref = 0``) unless a covariance
+is given; ``ĉ`` comes from the first ``reference_blocks`` blocks' scatter about their own mean (those blocks
+are then tested in turn), the CUSUM is not reset, and an alarm is raised once per excursion above the
+threshold.
 
 ``decalibrated`` stays true from the first alarm on (the sensors are no longer where they were first found).
 """
@@ -37,12 +65,24 @@ import numpy.typing as npt
 
 from radlog.errors import CalibrationError, InputError
 from radlog.geometry.pnp import ExtrinsicSolution, SolverConfig, solve_extrinsic
+from radlog.geometry.projection import (
+    CameraModel,
+    HasIntrinsics,
+    as_camera_model,
+    project_radar_points,
+    projection_jacobians,
+)
+from radlog.geometry.radar_noise import radar_point_covariance
 from radlog.geometry.se3 import matrix_to_rotvec, rotvec_to_matrix
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 
 Reference = Literal["running", "nominal"]
+TestKind = Literal["rotation", "pose"]
+
+#: Median of the χ² distribution with 1 degree of freedom.
+_CHI2_1_MEDIAN = 0.4549364
 
 
 @dataclass(frozen=True)
@@ -54,22 +94,47 @@ class OnlineConfig:
     step_s: float = 5.0
     """Advance of the window (s); windows overlap when smaller than ``window_s``."""
     detect_block_s: float | None = None
-    """Length of the disjoint blocks the change-point test solves (s); None = half of ``step_s`` (on synthetic
-    streams of 40 pairs/s this detects a 0.5° jump 3–5 s sooner than whole steps, with no false alarm in 10 min)."""
+    """Length of the disjoint blocks the change-point test solves (s); None = half of ``step_s``."""
     detect_all_pairs: bool = True
     """Solve the detection blocks with every pair (``sampling = all``) whatever the windows use: a short block
     has few pairs, and the test needs all the information they hold."""
     reference: Reference = "running"
-    """``running``: compare each window with the running estimate; ``nominal``: with a given nominal extrinsic."""
-    reference_blocks: int = 3
-    """Running reference: the first this many blocks (after the start and after each alarm) form the reference
-    before the test starts, so that one unlucky block does not bias every comparison."""
-    cusum_drift: float = 12.0
-    """κ: the CUSUM's allowance subtracted from each ``d²`` (χ²₆ has mean 6 and σ 3.5 under no change)."""
-    cusum_threshold: float = 24.0
+    """``running``: compare each block with the running estimate; ``nominal``: with a given nominal extrinsic."""
+    test: TestKind = "rotation"
+    """``rotation``: robust rotation-only block fits, 3-DOF test; ``pose``: free 6-DOF block solves, 6-DOF test."""
+    reference_blocks: int = 8
+    """The first this many blocks (after the start and after each alarm) form the running reference (and set
+    the noise scale ``ĉ``) before the test starts."""
+    min_block_pairs: int = 20
+    """Blocks with fewer pairs (or, for the rotation fit, inliers) than this are skipped."""
+    cusum_drift: float = 6.0
+    """κ: the CUSUM's allowance subtracted from each ``d²`` (χ²₃ has mean 3, χ²₆ mean 6)."""
+    cusum_threshold: float = 12.0
     """h: the CUSUM raises an alarm when it exceeds this."""
+    cusum_cap: float | None = 7.0
+    """c: one block adds at most this to the CUSUM (``d²`` clipped at ``κ + c``); below ``h`` it takes
+    ``⌈h / c⌉`` blocks in a row to raise an alarm.  None = no clipping."""
+    self_normalise: bool = True
+    """Scale the covariances by ``ĉ`` estimated from the in-control blocks (module docstring)."""
     inflate_by_chi2: bool = True
-    """Scale each window's covariance by ``max(1, χ²/dof)`` of its residuals."""
+    """Scale each block's covariance by ``max(1, χ²/dof)`` of its residuals."""
+    fit_iterations: int = 10
+    """Rotation fit: IRLS iterations at most."""
+    track_debias: bool = True
+    """Rotation test with track ids (``camera_object_id``): subtract from each pair's pixel its track's bias —
+    the residual at the base pose its track had in earlier in-control blocks (memory ``track_memory_s``;
+    nothing learns while the CUSUM is above 0, for at most ``reference_blocks`` blocks) — so that a block
+    measures how the same objects moved in the image, not where a new object's box centre happens to sit;
+    pairs of tracks not seen before are left out."""
+    track_memory_s: float = 20.0
+    """Memory of the track biases (s): a bias is the pair-weighted mean of its track's block-median residuals,
+    each block's weight decaying by ``exp(−block / memory)`` per block."""
+    track_min_pairs: int = 15
+    """A track's pairs are used once its bias rests on at least this many pairs (exponentially forgotten)."""
+    fit_prior_deg: float | None = 2.0
+    """Rotation fit: 1σ of a zero-mean Gaussian prior on each block's ``δω`` (deg).  A block of two or three
+    objects barely sees the roll about the optical axis; unregularised, that direction wanders by tens of
+    degrees and drags the others through the nonlinearity.  None = no prior."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.window_s) and self.window_s > 0):
@@ -80,44 +145,69 @@ class OnlineConfig:
             raise InputError(f"--detect-block must be > 0 s, got {self.detect_block_s}")
         if self.reference not in ("running", "nominal"):
             raise InputError(f"--reference must be 'running' or 'nominal', got '{self.reference}'")
-        if self.reference_blocks < 1:
-            raise InputError(f"reference_blocks must be >= 1, got {self.reference_blocks}")
+        if self.test not in ("rotation", "pose"):
+            raise InputError(f"--online-test must be 'rotation' or 'pose', got '{self.test}'")
+        if self.reference_blocks < 2:
+            raise InputError(f"reference_blocks must be >= 2, got {self.reference_blocks}")
+        if self.min_block_pairs < 4:
+            raise InputError(f"min_block_pairs must be >= 4, got {self.min_block_pairs}")
         if not (self.cusum_drift >= 0 and self.cusum_threshold > 0):
             raise InputError("CUSUM drift must be >= 0 and threshold > 0")
+        if self.cusum_cap is not None and not (math.isfinite(self.cusum_cap) and self.cusum_cap > 0):
+            raise InputError(f"CUSUM cap must be > 0, got {self.cusum_cap}")
+        if self.fit_iterations < 1:
+            raise InputError(f"fit_iterations must be >= 1, got {self.fit_iterations}")
+        if not (math.isfinite(self.track_memory_s) and self.track_memory_s > 0) or self.track_min_pairs < 1:
+            raise InputError("track_memory_s must be > 0 and track_min_pairs >= 1")
+        if self.fit_prior_deg is not None and not (math.isfinite(self.fit_prior_deg) and self.fit_prior_deg > 0):
+            raise InputError(f"fit_prior_deg must be > 0, got {self.fit_prior_deg}")
+
+    @property
+    def dof(self) -> int:
+        """Degrees of freedom of the tested deviation (3 for ``rotation``, 6 for ``pose``)."""
+        return 3 if self.test == "rotation" else 6
+
+    @property
+    def block_s(self) -> float:
+        """The detection block length (s)."""
+        return self.detect_block_s if self.detect_block_s is not None else 0.5 * self.step_s
 
 
 class PoseEstimate(NamedTuple):
-    """One window's extrinsic for the change-point test."""
+    """One block's extrinsic for the change-point test."""
 
     t_ns: int
-    """Time of the estimate (the window's end, ns)."""
+    """Time of the estimate (the block's last pair, ns)."""
     R_camera_radar: FloatArray
     """Rotation ``[3, 3]``."""
     t_camera_radar_m: FloatArray
     """Translation ``[3]`` (m)."""
     covariance: FloatArray
-    """Covariance ``[6, 6]`` of ``(δω [rad], δt [m])``, camera frame, left perturbation."""
+    """Covariance ``[6, 6]`` of ``(δω [rad], δt [m])``, camera frame, left perturbation (a rotation-only fit has
+    zeros in the translation rows and columns: it carries no information on the translation)."""
 
 
 class ChangeStatus(NamedTuple):
-    """The test's state after one window."""
+    """The test's state after one block."""
 
     statistic: float
-    """CUSUM value ``S_k`` after this window (0 before a reference exists)."""
+    """CUSUM value ``S_k`` after this block (0 before a reference exists)."""
     d2: float
-    """Normalised squared deviation ``d²_k`` of this window from the reference (NaN without a reference)."""
+    """Normalised squared deviation ``d²_k`` of this block from the reference (NaN without a reference)."""
     deviation_rotation_deg: float
-    """Rotation angle between this window and the reference (degrees; NaN without a reference)."""
+    """Rotation angle between this block and the reference (degrees; NaN without a reference)."""
     deviation_translation_cm: float
-    """Translation difference from the reference (cm; NaN without a reference)."""
+    """Translation difference from the reference (cm; NaN without a reference; 0 for rotation-only fits)."""
     alarm: bool
-    """True when the test fired at this window."""
+    """True when the test fired at this block."""
     decalibrated: bool
     """True from the first alarm on."""
     change_time_ns: int | None
     """Estimated time of the latest detected change (ns), or None."""
     alarm_time_ns: int | None
     """Time of the estimate (block end) at which the test fired for the latest change (ns), or None."""
+    scale: float
+    """The largest per-axis noise scale ``ĉ_j`` in use (1 until it is estimated, or without self-normalisation)."""
 
 
 def pose_deviation(
@@ -133,7 +223,7 @@ def pose_deviation(
 
 
 def normalised_deviation_sq(xi: npt.ArrayLike, covariance: npt.ArrayLike) -> float:
-    """``ξᵀ Σ⁻¹ ξ`` for a deviation ``ξ [6]`` and covariance ``Σ [6, 6]`` (pseudo-inverse if singular)."""
+    """``ξᵀ Σ⁻¹ ξ`` for a deviation ``ξ [D]`` and covariance ``Σ [D, D]`` (pseudo-inverse if singular)."""
     x = np.asarray(xi, dtype=np.float64)
     c = np.asarray(covariance, dtype=np.float64)
     c = 0.5 * (c + c.T)
@@ -144,12 +234,43 @@ def normalised_deviation_sq(xi: npt.ArrayLike, covariance: npt.ArrayLike) -> flo
     return float(x @ sol)
 
 
+def robust_axis_scales(ratios: npt.ArrayLike, iterations: int = 3) -> FloatArray:
+    """Per-axis variance scales ``[D]`` from ratios ``x_j² / Σ_jj`` ``[K, D]`` of ``K`` blocks (NaN = no data).
+
+    Starts from the median (``/ median(χ²₁)``), then takes the mean of the ratios winsorised at 9 times the
+    current scale (a 3σ clip; ``E[min(χ²₁, 9)] = 0.995``): more efficient than the median on a few dozen
+    blocks, and no single wild block moves it by more than ``9 ĉ / K``.  Axes without data get 1.
+    """
+    r = np.asarray(ratios, dtype=np.float64)
+    out = np.ones(r.shape[1])
+    for j in range(r.shape[1]):
+        col = r[:, j][np.isfinite(r[:, j])]
+        if col.size == 0:
+            continue
+        c = max(float(np.median(col)) / _CHI2_1_MEDIAN, 1e-12)
+        for _ in range(iterations):
+            c = max(float(np.mean(np.minimum(col, 9.0 * c))) / 0.995, 1e-12)
+        out[j] = c
+    return out
+
+
+def _axis_ratios(x: FloatArray, cov: FloatArray) -> FloatArray:
+    """``x_j² / Σ_jj`` per axis (NaN where the variance is 0: an axis the block carries no information on)."""
+    var = np.diag(cov)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(var > 0, x * x / np.where(var > 0, var, 1.0), np.nan)
+
+
+def _pinv_sym(c: FloatArray) -> FloatArray:
+    return np.asarray(np.linalg.pinv(0.5 * (c + c.T), hermitian=True), dtype=np.float64)
+
+
 @dataclass
 class ChangeDetector:
-    """CUSUM change-point test on a sequence of extrinsic estimates from disjoint blocks (module docstring)."""
+    """Clipped, self-normalised CUSUM on a sequence of block estimates (module docstring)."""
 
     config: OnlineConfig = field(default_factory=OnlineConfig)
-    """Drift, threshold, reference kind."""
+    """Drift, threshold, cap, reference kind, tested degrees of freedom."""
     nominal: PoseEstimate | None = None
     """The nominal extrinsic (for ``reference = nominal``); its covariance may be zeros."""
 
@@ -166,35 +287,105 @@ class ChangeDetector:
         self._ref_windows: list[PoseEstimate] = []
         self._ref: PoseEstimate | None = None
         self._info_sum = np.zeros((6, 6))
-        self._vec_sum = np.zeros(6)
+        self._ref_devs: list[FloatArray] = []
+        self._calibration: list[PoseEstimate] = []  # nominal reference: the blocks that set ĉ, tested after
+        self._history: list[FloatArray] = []  # per-axis x_j² / Σ_jj of the blocks seen in control
+        self._scales = np.ones(self.config.dof)
+        self._scale_ready = False
+        self.epoch = 0
+        """Number of restarts of the running reference (alarms); a caller holding a reference pose refreshes it
+        when this changes."""
 
-    # running reference ------------------------------------------------------------------------------------
+    # reference ----------------------------------------------------------------------------------------------
     def reference(self) -> PoseEstimate | None:
-        """The current reference (None before the first in-control block of a running reference)."""
+        """The current reference (None while a running reference is still being formed)."""
         if self.config.reference == "nominal":
             return self.nominal
-        if self._ref is None and self._ref_windows:
+        if len(self._ref_windows) < self.config.reference_blocks:
+            return None
+        return self._pooled()
+
+    def collecting(self) -> bool:
+        """True while the first blocks (the running reference, or the nominal test's noise scale) are gathered."""
+        if self.config.reference == "nominal":
+            return not self._scale_ready
+        return len(self._ref_windows) < self.config.reference_blocks
+
+    def skips(self, window_start_ns: int | None) -> bool:
+        """True when a block starting at ``window_start_ns`` would be ignored (it may straddle the last change)."""
+        return self._wait_until_ns is not None and window_start_ns is not None and window_start_ns < self._wait_until_ns
+
+    @property
+    def statistic(self) -> float:
+        """The CUSUM value ``S`` now."""
+        return self._s
+
+    @property
+    def scale(self) -> float:
+        """The largest per-axis noise scale ``ĉ_j`` in use."""
+        return float(self._scales.max())
+
+    @property
+    def scales(self) -> FloatArray:
+        """The per-axis noise scales ``ĉ_j`` ``[D]`` (camera-frame rotation axes, then translation axes)."""
+        return self._scales.copy()
+
+    def _pooled(self) -> PoseEstimate:
+        if self._ref is None:
             base = self._ref_windows[0]
-            cov = np.asarray(np.linalg.pinv(self._info_sum), dtype=np.float64)
-            mean = cov @ self._vec_sum
+            # the centre is the coordinate-wise median of the blocks (one overconfident wild block must not drag
+            # it: an information-weighted mean follows whichever block claims the smallest covariance); its
+            # covariance the pooled one, times π/2 (the median's efficiency)
+            cov = _pinv_sym(self._info_sum) * (math.pi / 2.0)
+            mean = np.median(np.stack(self._ref_devs), axis=0)
             r = rotvec_to_matrix(mean[:3]) @ base.R_camera_radar
             t = base.t_camera_radar_m + mean[3:]
             self._ref = PoseEstimate(self._ref_windows[-1].t_ns, r, t, cov)
         return self._ref
 
     def _add_reference(self, est: PoseEstimate) -> None:
-        """Pool ``est`` into the running reference (information-weighted, in the tangent space of the first one)."""
+        """Pool ``est`` into the running reference (in the tangent space of the first one)."""
         if not self._ref_windows:
             self._info_sum = np.zeros((6, 6))
-            self._vec_sum = np.zeros(6)
+            self._ref_devs = []
         self._ref_windows.append(est)
         base = self._ref_windows[0]
-        info = np.linalg.pinv(est.covariance)
-        self._info_sum = self._info_sum + info
-        self._vec_sum = self._vec_sum + info @ pose_deviation(
-            est.R_camera_radar, est.t_camera_radar_m, base.R_camera_radar, base.t_camera_radar_m
+        self._info_sum = self._info_sum + _pinv_sym(est.covariance)
+        self._ref_devs.append(
+            pose_deviation(est.R_camera_radar, est.t_camera_radar_m, base.R_camera_radar, base.t_camera_radar_m)
         )
         self._ref = None
+
+    # the statistic -------------------------------------------------------------------------------------------
+    def _deviation(self, est: PoseEstimate, ref: PoseEstimate) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """(tested deviation [D], its covariance [D, D] at scale 1, the full ξ [6])."""
+        xi = pose_deviation(est.R_camera_radar, est.t_camera_radar_m, ref.R_camera_radar, ref.t_camera_radar_m)
+        d = self.config.dof
+        cov = (np.asarray(est.covariance) + np.asarray(ref.covariance))[:d, :d]
+        return xi[:d], cov, xi
+
+    def _set_scale_from(self, blocks: list[PoseEstimate]) -> None:
+        """ĉ from the scatter of ``blocks`` about their coordinate-wise median (leave-one-out corrected)."""
+        d = self.config.dof
+        infos = [_pinv_sym(np.asarray(b.covariance)[:d, :d]) for b in blocks]
+        base = blocks[0]
+        devs = [
+            pose_deviation(b.R_camera_radar, b.t_camera_radar_m, base.R_camera_radar, base.t_camera_radar_m)[:d]
+            for b in blocks
+        ]
+        info_sum = np.sum(infos, axis=0)
+        mean = np.median(np.stack(devs), axis=0) if info_sum.any() else np.zeros(d)
+        n = len(blocks)
+        for b, x in zip(blocks, devs, strict=True):
+            self._history.append(_axis_ratios(x - mean, np.asarray(b.covariance)[:d, :d]) * n / (n - 1))
+        self._update_scale()
+        self._scale_ready = True
+
+    def _update_scale(self) -> None:
+        if not self.config.self_normalise or not self._history:
+            self._scales = np.ones(self.config.dof)
+            return
+        self._scales = np.maximum(1.0, robust_axis_scales(np.stack(self._history)))
 
     def update(self, est: PoseEstimate, window_start_ns: int | None = None) -> ChangeStatus:
         """Feed one block's estimate (in time order); ``window_start_ns`` (the block's start) lets a running
@@ -208,15 +399,35 @@ class ChangeDetector:
         if cfg.reference == "running" and len(self._ref_windows) < cfg.reference_blocks:
             self._add_reference(est)
             self._last_zero_ns = est.t_ns
+            if len(self._ref_windows) == cfg.reference_blocks:
+                self._set_scale_from(self._ref_windows)
             return self._status(math.nan, math.nan, math.nan, alarm=False)
+        if cfg.reference == "nominal" and not self._scale_ready:
+            self._calibration.append(est)
+            if len(self._calibration) < cfg.reference_blocks:
+                return self._status(math.nan, math.nan, math.nan, alarm=False)
+            self._set_scale_from(self._calibration)
+            statuses = [self._test(b) for b in self._calibration]
+            self._calibration = []
+            alarm = any(s.alarm for s in statuses)
+            return statuses[-1]._replace(alarm=alarm)
+        return self._test(est)
+
+    def _test(self, est: PoseEstimate) -> ChangeStatus:
+        cfg = self.config
         ref = self.reference()
-        if ref is None:  # unreachable: nominal is checked at construction, running has reference_blocks >= 1
+        if ref is None:  # unreachable: nominal is checked at construction, running is formed before the test
             raise InputError("change-point test without a reference")
-        xi = pose_deviation(est.R_camera_radar, est.t_camera_radar_m, ref.R_camera_radar, ref.t_camera_radar_m)
-        d2 = normalised_deviation_sq(xi, est.covariance + ref.covariance)
+        x, cov, xi = self._deviation(est, ref)
+        root = np.sqrt(self._scales)
+        d2 = normalised_deviation_sq(x, cov * np.outer(root, root))
         rot_deg = math.degrees(float(np.linalg.norm(xi[:3])))
         trans_cm = 100.0 * float(np.linalg.norm(xi[3:]))
-        self._s = max(0.0, self._s + d2 - cfg.cusum_drift)
+        if self._s == 0.0 and math.isfinite(d2):
+            self._history.append(_axis_ratios(x, cov))
+            self._update_scale()
+        inc = d2 if cfg.cusum_cap is None else min(d2, cfg.cusum_drift + cfg.cusum_cap)
+        self._s = max(0.0, self._s + inc - cfg.cusum_drift)
         above = self._s > cfg.cusum_threshold
         alarm = above and not self._above
         if self._s == 0.0:
@@ -237,12 +448,120 @@ class ChangeDetector:
             self._ref = None
             self._wait_until_ns = est.t_ns  # blocks up to the alarm may mix the old and the new mount
             self._last_zero_ns = None
+            self.epoch += 1
         else:  # the nominal stays: one alarm per excursion of S above the threshold
             self._above = True
         return status
 
     def _status(self, d2: float, rot_deg: float, trans_cm: float, *, alarm: bool) -> ChangeStatus:
-        return ChangeStatus(self._s, d2, rot_deg, trans_cm, alarm, self._decalibrated, self._change_ns, self._alarm_ns)
+        return ChangeStatus(
+            self._s, d2, rot_deg, trans_cm, alarm, self._decalibrated, self._change_ns, self._alarm_ns, self.scale
+        )
+
+
+# ------------------------------------------------------------------------------------------------------------
+# rotation-only block fit
+
+
+class RotationFit(NamedTuple):
+    """A robust rotation-only fit of one block against a base pose."""
+
+    delta_rotvec_rad: FloatArray
+    """``δω [3]`` (rad, camera frame): the fitted rotation is ``exp([δω]×) · R_base``."""
+    covariance: FloatArray
+    """``[3, 3]`` covariance of ``δω`` (rad²), inflated by ``max(1, χ²/dof)`` when asked."""
+    inliers: IntArray
+    """Row indices of the pairs within the gate at the fit."""
+    chi2_per_dof: float
+    """χ²/dof of the inliers' whitened residuals."""
+
+
+def fit_rotation(
+    points_radar: npt.ArrayLike,
+    uv_px: npt.ArrayLike,
+    intrinsics: HasIntrinsics | CameraModel,
+    R_base: npt.ArrayLike,  # noqa: N803
+    t_base_m: npt.ArrayLike,
+    solver: SolverConfig,
+    *,
+    min_inliers: int = 6,
+    iterations: int = 10,
+    inflate_by_chi2: bool = True,
+    prior_sigma_rad: float | None = None,
+) -> RotationFit:
+    """Fit the rotation ``exp([δω]×) · R_base`` to radar points ``[N, 3]`` (m; z NaN = no elevation, taken at 0
+    with the solver's no-elevation prior as its error) and pixels ``uv_px [N, 2]``, translation fixed at
+    ``t_base_m [3]``.
+
+    Residuals are whitened by ``Σ_i = σ_px² I + J_i Σ_radar,i J_iᵀ`` (the solver's noise model), weighted by a
+    Cauchy loss of scale ``solver.robust_scale`` and gated at ``solver.inlier_threshold_sigma`` (IRLS from
+    ``δω = 0``).  With ``prior_sigma_rad``, a zero-mean Gaussian prior of that 1σ (rad) on each component of
+    ``δω`` regularises the poorly seen directions; the covariance is then the estimator's own,
+    ``(H + P)⁻¹ H (H + P)⁻¹`` (``H`` the inliers' information, ``P = I / σ²``), what ``δω`` scatters by when
+    nothing changed.  Raises :class:`CalibrationError` with fewer than ``min_inliers`` inliers or a singular fit.
+    """
+    p = np.asarray(points_radar, dtype=np.float64).reshape(-1, 3).copy()
+    uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
+    r_base = np.asarray(R_base, dtype=np.float64)
+    t_base = np.asarray(t_base_m, dtype=np.float64)
+    cam = as_camera_model(intrinsics)
+    cov_r = None
+    if solver.radar_noise is not None:
+        cov_r = radar_point_covariance(
+            p, solver.radar_noise, no_elevation_sigma_rad=solver.no_elevation_prior_sigma_rad
+        )
+    p[:, 2] = np.where(np.isnan(p[:, 2]), 0.0, p[:, 2])
+    if solver.radar_noise is None:
+        gate2 = (solver.inlier_threshold_px / solver.pixel_sigma_px) ** 2
+    else:
+        gate2 = solver.inlier_threshold_sigma**2
+    k2 = solver.robust_scale**2
+    prior = np.zeros((3, 3)) if prior_sigma_rad is None else np.eye(3) / prior_sigma_rad**2
+    omega = np.zeros(3)
+
+    def linearise(om: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        pj = projection_jacobians(p, rotvec_to_matrix(om) @ r_base, t_base, cam)
+        sigma = np.broadcast_to(np.eye(2) * solver.pixel_sigma_px**2, (p.shape[0], 2, 2)).copy()
+        if cov_r is not None:
+            sigma += np.einsum("nij,njk,nlk->nil", pj.d_uv_d_point_radar, cov_r, pj.d_uv_d_point_radar)
+        ok = np.all(np.isfinite(sigma), axis=(1, 2)) & np.all(np.isfinite(pj.uv_px), axis=1) & (pj.depth_m > 0)
+        sigma[~ok] = np.eye(2)
+        w = np.linalg.inv(np.linalg.cholesky(sigma))
+        e = np.einsum("nij,nj->ni", w, np.where(ok[:, None], uv - pj.uv_px, 0.0))
+        a = np.einsum("nij,njk->nik", w, pj.d_uv_d_pose[:, :, :3])
+        a[~ok] = 0.0
+        s2 = np.where(ok, np.sum(e * e, axis=1), np.inf)
+        return e, a, s2
+
+    for it in range(iterations):
+        e, a, s2 = linearise(omega)
+        wts = 1.0 / (1.0 + s2 / k2)
+        if it > 0:
+            wts = np.where(s2 <= gate2, wts, 0.0)
+        wts = np.where(np.isfinite(s2), wts, 0.0)
+        h = np.einsum("n,nki,nkj->ij", wts, a, a) + prior
+        g = np.einsum("n,nki,nk->i", wts, a, e) - prior @ omega
+        try:
+            step = np.linalg.solve(h, g)
+        except np.linalg.LinAlgError as err:
+            raise CalibrationError(f"rotation fit is singular on {p.shape[0]} pairs") from err
+        omega = matrix_to_rotvec(rotvec_to_matrix(step) @ rotvec_to_matrix(omega))
+        if float(np.linalg.norm(step)) < 1e-9:
+            break
+    e, a, s2 = linearise(omega)
+    inl = np.flatnonzero(s2 <= gate2).astype(np.int64)
+    if inl.size < max(min_inliers, 2):
+        raise CalibrationError(f"rotation fit: only {inl.size} of {p.shape[0]} pairs within the gate")
+    h = np.einsum("nki,nkj->ij", a[inl], a[inl])
+    try:
+        h_inv = np.linalg.inv(h + prior)
+    except np.linalg.LinAlgError as err:
+        raise CalibrationError(f"rotation fit is singular on {inl.size} inliers") from err
+    cov = h_inv @ h @ h_inv
+    chi2 = float(np.sum(s2[inl])) / max(2 * inl.size - 3, 1)
+    if inflate_by_chi2:
+        cov = cov * max(1.0, chi2)
+    return RotationFit(omega, np.asarray(cov, dtype=np.float64), inl, chi2)
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -290,11 +609,155 @@ class WindowResult(NamedTuple):
     """The change-point test after the detection blocks ending in this window (None before the first block)."""
 
 
+class BlockResult(NamedTuple):
+    """One detection block as the change-point test saw it (for benchmarks and plots)."""
+
+    start_ns: int
+    """Block start (ns, inclusive)."""
+    end_ns: int
+    """Block end (ns, exclusive)."""
+    num_pairs: int
+    """Pairs in the block."""
+    status: ChangeStatus | None
+    """The test after this block; None when the block was skipped (too few pairs, no fit, straddling a change)."""
+
+
 def window_covariance(solution: ExtrinsicSolution, inflate_by_chi2: bool) -> FloatArray:
     """The ``[6, 6]`` pose covariance of a solution, scaled by ``max(1, χ²/dof)`` when asked."""
     cov = np.asarray(solution.uncertainty.covariance, dtype=np.float64)[:6, :6]
     scale = max(1.0, float(solution.uncertainty.chi2_per_dof)) if inflate_by_chi2 else 1.0
     return cov * scale
+
+
+def detect_changes(
+    t_ns: npt.ArrayLike,
+    points_radar: npt.ArrayLike,
+    uv_px: npt.ArrayLike,
+    intrinsics: object,
+    solver: SolverConfig,
+    online: OnlineConfig,
+    *,
+    nominal: PoseEstimate | None = None,
+    track_ids: npt.ArrayLike | None = None,
+) -> list[BlockResult]:
+    """Run the change-point test over the disjoint detection blocks of the pairs (module docstring).
+
+    ``t_ns [N]`` (ns), ``points_radar [N, 3]`` (m, radar frame), ``uv_px [N, 2]`` (px); ``intrinsics`` a
+    ``CameraIntrinsics`` or :class:`~radlog.geometry.projection.CameraModel`; ``track_ids [N]`` (int, negative =
+    unknown) the object each pair belongs to (the camera track), for ``track_debias``.  Returns every block in
+    time order; a block with too few pairs, no fit, or straddling a detected change has ``status`` None.
+    """
+    t = np.asarray(t_ns, dtype=np.int64)
+    p = np.asarray(points_radar, dtype=np.float64)
+    uv = np.asarray(uv_px, dtype=np.float64)
+    ids = None if track_ids is None else np.asarray(track_ids, dtype=np.int64)
+    debias = online.track_debias and online.test == "rotation" and ids is not None
+    block_solver = replace(solver, sampling="all") if online.detect_all_pairs else solver
+    cam = as_camera_model(intrinsics)  # type: ignore[arg-type]
+    detector = ChangeDetector(online, nominal)
+    block_s = online.block_s
+    decay = math.exp(-block_s / online.track_memory_s)  # forgetting of a track's bias per block
+    base: tuple[FloatArray, FloatArray] | None = None  # rotation test: the pose the blocks are fitted about
+    base_epoch = -1
+    if online.reference == "nominal" and nominal is not None:
+        base, base_epoch = (nominal.R_camera_radar, nominal.t_camera_radar_m), 0
+    bias_w: dict[int, float] = {}  # track id -> pairs (exponentially forgotten) behind its bias
+    bias_sum: dict[int, FloatArray] = {}  # track id -> weighted sum of its block-median residuals (px)
+
+    def full_solve(rows: IntArray) -> ExtrinsicSolution | None:
+        try:
+            return solve_extrinsic(p[rows], uv[rows], intrinsics, block_solver)  # type: ignore[arg-type]
+        except CalibrationError:
+            return None
+
+    def block_estimate(b_start: int, b_rows: IntArray) -> tuple[PoseEstimate | None, IntArray]:
+        """The block's estimate and the rows it used (for the track biases)."""
+        nonlocal base, base_epoch
+        t_end = int(t[b_rows].max())
+        if online.test == "pose":
+            sol = full_solve(b_rows)
+            if sol is None:
+                return None, b_rows
+            cov6 = window_covariance(sol, online.inflate_by_chi2)
+            return PoseEstimate(t_end, sol.R_camera_radar, sol.t_camera_radar_m, cov6), b_rows
+        if base is None or base_epoch != detector.epoch:
+            # a new running reference: one solve over the pairs of its first blocks
+            span_end = b_start + round(online.reference_blocks * block_s * 1e9)
+            sol = full_solve(np.flatnonzero((t >= b_start) & (t < span_end)).astype(np.int64))
+            if sol is None:
+                return None, b_rows
+            base, base_epoch = (sol.R_camera_radar, sol.t_camera_radar_m), detector.epoch
+            bias_w.clear()
+            bias_sum.clear()
+        rows, target = b_rows, uv[b_rows]
+        if debias and ids is not None:
+            known = np.array([bias_w.get(int(i), 0.0) >= online.track_min_pairs for i in ids[b_rows]], dtype=bool)
+            rows = b_rows[known]
+            if rows.size < online.min_block_pairs:
+                return None, rows
+            target = uv[rows] - np.stack([bias_sum[int(i)] / bias_w[int(i)] for i in ids[rows]])
+        try:
+            fit = fit_rotation(
+                p[rows],
+                target,
+                cam,
+                base[0],
+                base[1],
+                block_solver,
+                min_inliers=online.min_block_pairs,
+                iterations=online.fit_iterations,
+                inflate_by_chi2=online.inflate_by_chi2,
+                prior_sigma_rad=None if online.fit_prior_deg is None else math.radians(online.fit_prior_deg),
+            )
+        except CalibrationError:
+            return None, rows
+        cov = np.zeros((6, 6))
+        cov[:3, :3] = fit.covariance
+        r_fit = rotvec_to_matrix(fit.delta_rotvec_rad) @ base[0]
+        return PoseEstimate(t_end, r_fit, np.array(base[1]), cov), rows
+
+    def update_biases(b_rows: IntArray, *, known_too: bool) -> None:
+        """Pool the block's residuals at the base pose into its tracks' biases (median per track: bursts of
+        mismatches do not drag them); with ``known_too`` False only tracks not yet usable learn (a block the
+        test did not check must not move the biases that anchor the comparison)."""
+        if ids is None or base is None:
+            return
+        res = uv[b_rows] - project_radar_points(np.where(np.isnan(p[b_rows]), 0.0, p[b_rows]), *base, cam)
+        if known_too:
+            for key in list(bias_w):  # forget
+                bias_w[key] *= decay
+                bias_sum[key] = bias_sum[key] * decay
+        for tid in np.unique(ids[b_rows]):
+            if tid < 0 or (not known_too and bias_w.get(int(tid), 0.0) >= online.track_min_pairs):
+                continue
+            sel = (ids[b_rows] == tid) & np.all(np.isfinite(res), axis=1)  # (points behind the camera: NaN)
+            n = int(np.count_nonzero(sel))
+            if n < 2:
+                continue
+            med = np.median(res[sel], axis=0)
+            key = int(tid)
+            bias_w[key] = bias_w.get(key, 0.0) + n
+            bias_sum[key] = bias_sum.get(key, np.zeros(2)) + n * med
+
+    out: list[BlockResult] = []
+    paused = 0  # blocks in a row with S > 0 (track learning paused)
+    for b_start, b_end in window_bounds(t, block_s, block_s):
+        b_rows = np.flatnonzero((t >= b_start) & (t < b_end)).astype(np.int64)
+        status: ChangeStatus | None = None
+        epoch = detector.epoch
+        if b_rows.size >= max(online.min_block_pairs, solver.min_points) and not detector.skips(b_start):
+            est, _used = block_estimate(b_start, b_rows)
+            if est is not None:
+                status = detector.update(est, window_start_ns=b_start)
+        if debias and detector.epoch == epoch and base is not None and base_epoch == detector.epoch:
+            # in control (S = 0 after this block): the block's residuals feed its tracks' biases; a block the
+            # test did not check teaches only the tracks that are new.  While S > 0 nothing learns (new tracks
+            # would learn a new mount as their bias), for at most reference_blocks blocks in a row.
+            paused = paused + 1 if detector.statistic > 0.0 else 0
+            if not detector.skips(b_start) and (paused == 0 or paused > online.reference_blocks):
+                update_biases(b_rows, known_too=status is not None and math.isfinite(status.d2) and paused == 0)
+        out.append(BlockResult(b_start, b_end, int(b_rows.size), status))
+    return out
 
 
 def solve_windows(
@@ -308,65 +771,50 @@ def solve_windows(
     nominal: PoseEstimate | None = None,
     velocities_radar_mps: npt.ArrayLike | None = None,
     velocities_px_per_s: npt.ArrayLike | None = None,
+    track_ids: npt.ArrayLike | None = None,
+    blocks_out: list[BlockResult] | None = None,
 ) -> list[WindowResult]:
     """Solve every window of the pairs (``t_ns [N]``, ``points_radar [N, 3]``, ``uv_px [N, 2]``) and run the test.
 
-    The change-point test runs on disjoint detection blocks (module docstring); each window carries the test's
-    state after the blocks that end within it (``alarm`` true when any of them fired).  A window or block that
-    cannot be solved (too few pairs, degenerate, no consensus) is reported with its reason (windows) or skipped
-    (blocks).  Raises :class:`CalibrationError` when no window could be solved.
+    The change-point test runs on disjoint detection blocks (:func:`detect_changes`); each window carries the
+    test's state after the blocks that end within it (``alarm`` true when any of them fired); ``track_ids [N]``
+    (the camera track of each pair, negative = unknown) serve its track debiasing.  A window that cannot be
+    solved (too few pairs, degenerate, no consensus) is reported with its reason.  ``blocks_out``, when given,
+    receives every block in time order.  Raises :class:`CalibrationError` when no window could be solved.
     """
     t = np.asarray(t_ns, dtype=np.int64)
     p = np.asarray(points_radar, dtype=np.float64)
     uv = np.asarray(uv_px, dtype=np.float64)
     vr = None if velocities_radar_mps is None else np.asarray(velocities_radar_mps, dtype=np.float64)
     vp = None if velocities_px_per_s is None else np.asarray(velocities_px_per_s, dtype=np.float64)
-
-    block_solver = replace(solver, sampling="all") if online.detect_all_pairs else solver
-
-    def solve_rows(rows: IntArray, cfg: SolverConfig = solver) -> ExtrinsicSolution:
-        return solve_extrinsic(
-            p[rows],
-            uv[rows],
-            intrinsics,  # type: ignore[arg-type]
-            cfg,
-            velocities_radar_mps=None if vr is None else vr[rows],
-            velocities_px_per_s=None if vp is None else vp[rows],
-        )
-
-    detector = ChangeDetector(online, nominal)
-    block_s = online.detect_block_s or 0.5 * online.step_s
-    blocks = window_bounds(t, block_s, block_s)
+    blocks = detect_changes(t, p, uv, intrinsics, solver, online, nominal=nominal, track_ids=track_ids)
+    if blocks_out is not None:
+        blocks_out.extend(blocks)
     next_block = 0
     status: ChangeStatus | None = None
     out: list[WindowResult] = []
     for start, end in window_bounds(t, online.window_s, online.step_s):
         alarm = False
-        while next_block < len(blocks) and blocks[next_block][1] <= end:
-            b_start, b_end = blocks[next_block]
+        while next_block < len(blocks) and blocks[next_block].end_ns <= end:
+            b_status = blocks[next_block].status
             next_block += 1
-            b_rows = np.flatnonzero((t >= b_start) & (t < b_end)).astype(np.int64)
-            if b_rows.size < solver.min_points:
-                continue
-            try:
-                b_sol = solve_rows(b_rows, block_solver)
-            except CalibrationError:
-                continue
-            est = PoseEstimate(
-                int(t[b_rows].max()),
-                b_sol.R_camera_radar,
-                b_sol.t_camera_radar_m,
-                window_covariance(b_sol, online.inflate_by_chi2),
-            )
-            status = detector.update(est, window_start_ns=b_start)
-            alarm = alarm or status.alarm
+            if b_status is not None:
+                status = b_status
+                alarm = alarm or b_status.alarm
         change = None if status is None else status._replace(alarm=alarm)
         rows = np.flatnonzero((t >= start) & (t < end)).astype(np.int64)
         if rows.size == 0:
             out.append(WindowResult(start, end, rows, None, "no correspondences in the window", change))
             continue
         try:
-            sol = solve_rows(rows)
+            sol = solve_extrinsic(
+                p[rows],
+                uv[rows],
+                intrinsics,  # type: ignore[arg-type]  # CameraIntrinsics (read-only K, D) or a CameraModel
+                solver,
+                velocities_radar_mps=None if vr is None else vr[rows],
+                velocities_px_per_s=None if vp is None else vp[rows],
+            )
         except CalibrationError as err:
             out.append(WindowResult(start, end, rows, None, str(err), change))
             continue
@@ -378,13 +826,18 @@ def solve_windows(
 
 
 __all__ = [
+    "BlockResult",
     "ChangeDetector",
     "ChangeStatus",
     "OnlineConfig",
     "PoseEstimate",
+    "RotationFit",
     "WindowResult",
+    "detect_changes",
+    "fit_rotation",
     "normalised_deviation_sq",
     "pose_deviation",
+    "robust_axis_scales",
     "solve_windows",
     "window_bounds",
     "window_covariance",

@@ -32,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 
 from radlog.errors import InputError
-from radlog.fsutil import atomic_output_path
+from radlog.fsutil import atomic_write_parquet
 
 if TYPE_CHECKING:
     import polars as pl
@@ -67,12 +67,20 @@ OPTIONAL_COLUMNS: dict[str, str] = {
     "radar_vz_mps": "float",
     "u_rate_px_per_s": "float",
     "v_rate_px_per_s": "float",
+    "sigma_range_m": "float",
+    "sigma_azimuth_rad": "float",
+    "sigma_elevation_rad": "float",
+    "sigma_u_px": "float",
+    "sigma_v_px": "float",
 }
 
 #: Columns that, all present and non-null, give each pair's radar-frame velocity (m/s).
 RADAR_VELOCITY_COLUMNS = ("radar_vx_mps", "radar_vy_mps", "radar_vz_mps")
 #: Columns that, all present and non-null, give each pixel's image motion (px/s).
 IMAGE_MOTION_COLUMNS = ("u_rate_px_per_s", "v_rate_px_per_s")
+#: Per-pair 1σ columns (any present; null = the solver's noise model), in the order of
+#: :class:`radlog.geometry.pnp.PairSigmas`.
+SIGMA_COLUMNS = ("sigma_range_m", "sigma_azimuth_rad", "sigma_elevation_rad", "sigma_u_px", "sigma_v_px")
 
 
 class PairsArrays(NamedTuple):
@@ -90,6 +98,8 @@ class PairsArrays(NamedTuple):
     """``[N, 3]`` radar-frame velocities (m/s) when the table has them for every row, else None."""
     velocities_px_per_s: FloatArray | None
     """``[N, 2]`` image motion (px/s) when the table has it for every row, else None."""
+    sigmas: FloatArray | None = None
+    """``[N, 5]`` per-pair 1σ (:data:`SIGMA_COLUMNS`; NaN where unknown) when the table has any of them, else None."""
 
 
 def _kind(dtype: Any) -> str:
@@ -127,7 +137,11 @@ def validate_pairs(df: pl.DataFrame, source: str = "pairs table") -> pl.DataFram
     for name, kind in OPTIONAL_COLUMNS.items():
         if name in df.columns:
             casts.append(_checked_cast(df, name, kind, source))
-    out = df.with_columns(casts)
+    try:
+        out = df.with_columns(casts)
+    except pl.exceptions.PolarsError as err:  # e.g. a UInt64 timestamp beyond the int64 range
+        detail = " ".join(str(err).split("\n\n", 1)[0].split())
+        raise InputError(f"{source}: a column does not convert to its pairs-table dtype ({detail})") from err
     for name, (kind, nullable) in REQUIRED_COLUMNS.items():
         if kind != "float":
             continue
@@ -180,8 +194,11 @@ def read_pairs(path: str | os.PathLike[str]) -> pl.DataFrame:
         df = pl.read_parquet(p)
     except OSError as err:
         raise InputError(f"{p}: cannot read the pairs table: {err}") from err
-    except Exception as err:  # polars raises its own ComputeError/… for a file that is not parquet
-        raise InputError(f"{p}: not a readable parquet pairs table ({type(err).__name__}: {err})") from err
+    except (Exception, pl.exceptions.PanicException) as err:
+        # polars raises its own ComputeError/… for a file that is not parquet, and may even panic (a
+        # BaseException) on a damaged one
+        detail = " ".join(str(err).split())[:200]
+        raise InputError(f"{p}: not a readable parquet pairs table ({type(err).__name__}: {detail})") from err
     return validate_pairs(df, str(p))
 
 
@@ -189,8 +206,7 @@ def write_pairs(path: str | os.PathLike[str], df: pl.DataFrame) -> None:
     """Validate and write a pairs table to parquet atomically (temp file beside the target, then rename)."""
     p = Path(path)
     table = validate_pairs(df, str(p))
-    with atomic_output_path(p) as tmp:
-        table.write_parquet(tmp)
+    atomic_write_parquet(p, table)
 
 
 def pairs_arrays(df: pl.DataFrame) -> PairsArrays:
@@ -207,7 +223,23 @@ def pairs_arrays(df: pl.DataFrame) -> PairsArrays:
         score=df["score"].to_numpy().astype(np.float64),
         velocities_radar_mps=_full_columns(df, RADAR_VELOCITY_COLUMNS),
         velocities_px_per_s=_full_columns(df, IMAGE_MOTION_COLUMNS),
+        sigmas=_sigma_columns(df),
     )
+
+
+def _sigma_columns(df: pl.DataFrame) -> FloatArray | None:
+    """``[N, 5]`` of :data:`SIGMA_COLUMNS` (NaN for a missing column or a null or non-positive entry), or None."""
+    if not any(n in df.columns for n in SIGMA_COLUMNS):
+        return None
+    cols = []
+    for n in SIGMA_COLUMNS:
+        if n in df.columns:
+            a = df[n].to_numpy(allow_copy=True).astype(np.float64)
+            a = np.where(np.isfinite(a) & (a > 0), a, np.nan)
+        else:
+            a = np.full(df.height, np.nan)
+        cols.append(a)
+    return np.stack(cols, axis=-1)
 
 
 def _full_columns(df: pl.DataFrame, names: tuple[str, ...]) -> FloatArray | None:
@@ -284,6 +316,7 @@ __all__ = [
     "OPTIONAL_COLUMNS",
     "RADAR_VELOCITY_COLUMNS",
     "REQUIRED_COLUMNS",
+    "SIGMA_COLUMNS",
     "PairsArrays",
     "pairs_arrays",
     "pairs_from_messages",

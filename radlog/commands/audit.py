@@ -64,6 +64,10 @@ def audit(
         camera_detector=camera_detector,
     )
     config.validate()
+    if table is not None:
+        from radlog.fsutil import check_writable
+
+        check_writable(table, "audit table")  # before auditing: a missing or unwritable folder
     paths = expand_inputs(logs)
     run = run_audit(paths, config, engine=engine, workers=workers, address=address, quiet=quiet or None)
     if table is not None:

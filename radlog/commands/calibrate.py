@@ -47,6 +47,21 @@ def calibrate(
         Optional[str],  # noqa: UP045
         typer.Option("--weights", help="Discriminator weights (.pt); default: the shipped ones.", metavar="PT"),
     ] = None,
+    threads: Annotated[
+        int,
+        typer.Option(
+            "--threads",
+            help="2: reading + RAD and detection + matching + solving on two threads (same result); 1: one.",
+        ),
+    ] = 2,
+    point_model: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            "--point-model",
+            help="Point-pair model JSON (radlog train point-model); default: the shipped one; 'prior': unfitted.",
+            metavar="JSON",
+        ),
+    ] = None,
     time_offset: Annotated[
         float, typer.Option("--time-offset", help="Prior camera-clock minus radar-clock offset (s).")
     ] = 0.0,
@@ -100,8 +115,9 @@ def calibrate(
     cfg = CalibrateConfig(
         ingest=IngestConfig(capture_dir=capture_dir),
         detect=detect_config_for(camera_detector, load_discriminator(weights)),
-        match=MatchStageConfig(weights=weights, time_offset_s=time_offset),
+        match=MatchStageConfig(weights=weights, point_model=point_model, time_offset_s=time_offset),
         solve=solve_cfg,
+        threads=threads,
     )
     run = run_calibrate(cfg, json_path=json_path, output=output, ros_yaml=ros_yaml, labels=labels, quiet=quiet)
     print_summary(run)

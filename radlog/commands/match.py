@@ -30,9 +30,20 @@ def match(
         Optional[str],  # noqa: UP045
         typer.Option("--weights", help="Discriminator weights (.pt); default: the shipped ones.", metavar="PT"),
     ] = None,
+    point_model: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            "--point-model",
+            help="Point-pair model JSON (radlog train point-model); default: the shipped one; 'prior': unfitted.",
+            metavar="JSON",
+        ),
+    ] = None,
     threshold: Annotated[float, typer.Option("--threshold", help="Smallest match probability assigned.")] = 0.5,
     window: Annotated[int, typer.Option("--window", help="Vote window (radar frames).")] = 15,
     min_votes: Annotated[int, typer.Option("--min-votes", help="Votes a track pair needs in the window.")] = 5,
+    lookahead: Annotated[
+        int, typer.Option("--lookahead", help="Later frames whose votes count in a frame's decision (0: causal).")
+    ] = 0,
     time_offset: Annotated[
         float,
         typer.Option("--time-offset", help="Prior camera-clock minus radar-clock offset (s) for pairing frames."),
@@ -50,8 +61,9 @@ def match(
 
     Per radar frame (paired with the image nearest in time, within half a frame): the discriminator's
     probabilities, a one-to-one assignment (Hungarian, --threshold), tracks on both sides and votes over
-    --window frames; each confirmed match becomes a correspondence (radar point moved to the object's centre,
-    box centre pixel moved to the radar frame's time).  All input channels are copied.
+    --window frames; each confirmed match becomes a correspondence (radar point and box centre moved to the
+    object's centre by the point-pair model, with the pair's 1σ; the pixel moved to the radar frame's time).
+    All input channels are copied.
     """
     from radlog.calib.matching import MatchConfig
     from radlog.stages.match import MatchStageConfig, find_labels, print_summary, run_match
@@ -61,9 +73,11 @@ def match(
             threshold=threshold,
             window_frames=window,
             min_votes=min_votes,
+            lookahead_frames=lookahead,
             bearing_sigma_rad=math.radians(bearing_sigma_deg),
         ),
         weights=weights,
+        point_model=point_model,
         time_offset_s=time_offset,
         compression=compression,
     )

@@ -99,6 +99,13 @@ def solve(
     ] = False,
     min_points: Annotated[int, typer.Option("--min-points", help="Fewest pairs (and inliers) accepted.")] = 6,
     min_score: Annotated[float, typer.Option("--min-score", help="Ignore pairs with a lower match score.")] = 0.0,
+    pair_sigmas: Annotated[
+        bool,
+        typer.Option(
+            "--pair-sigmas/--no-pair-sigmas",
+            help="Weight each pair by its own sigma_* columns where the pairs carry them (the point-pair model).",
+        ),
+    ] = True,
     estimate_time_offset: Annotated[
         bool,
         typer.Option(
@@ -130,10 +137,25 @@ def solve(
         Optional[str],  # noqa: UP045
         typer.Option("--nominal", help="A nominal extrinsic.json for --reference nominal.", metavar="JSON"),
     ] = None,
+    online_test: Annotated[
+        str,
+        typer.Option(
+            "--online-test",
+            help="Decalibration test on: rotation (robust rotation-only block fits, 3 DOF) or pose (6-DOF blocks).",
+        ),
+    ] = "rotation",
     cusum_drift: Annotated[
-        float, typer.Option("--cusum-drift", help="CUSUM allowance per window (in χ²₆ units).")
-    ] = 12.0,
-    cusum_threshold: Annotated[float, typer.Option("--cusum-threshold", help="CUSUM alarm threshold.")] = 24.0,
+        Optional[float],  # noqa: UP045
+        typer.Option("--cusum-drift", help="CUSUM allowance per block (in normalised d² units; default 6)."),
+    ] = None,
+    cusum_threshold: Annotated[
+        Optional[float],  # noqa: UP045
+        typer.Option("--cusum-threshold", help="CUSUM alarm threshold (default 12)."),
+    ] = None,
+    cusum_cap: Annotated[
+        Optional[float],  # noqa: UP045
+        typer.Option("--cusum-cap", help="Most one block adds to the CUSUM (default 7: two blocks to alarm)."),
+    ] = None,
     compression: CompressionOpt = "zstd",
     drop: DropOpt = None,
     keep: KeepOpt = None,
@@ -201,19 +223,23 @@ CUSUM change-point test that flags a decalibration with its time.
     )
     online_cfg = None
     if online:
+        defaults = OnlineConfig()
         online_cfg = OnlineConfig(
             window_s=_parse_duration_s(window, "--window"),
             step_s=_parse_duration_s(step, "--step"),
             detect_block_s=_parse_duration_s(detect_block, "--detect-block") if detect_block else None,
             reference=reference,  # type: ignore[arg-type]
-            cusum_drift=cusum_drift,
-            cusum_threshold=cusum_threshold,
+            test=online_test,  # type: ignore[arg-type]
+            cusum_drift=defaults.cusum_drift if cusum_drift is None else cusum_drift,
+            cusum_threshold=defaults.cusum_threshold if cusum_threshold is None else cusum_threshold,
+            cusum_cap=defaults.cusum_cap if cusum_cap is None else cusum_cap,
         )
     cfg = SolveStageConfig(
         solver=solver,
         online=online_cfg,
         estimate_time_offset=estimate_time_offset,
         min_score=min_score,
+        pair_sigmas=pair_sigmas,
         compression=compression,
     )
     start = time.monotonic()

@@ -1,4 +1,4 @@
-"""``radlog train {camera-detector,radar-detector,radar-features,discriminator}``: the model trainings.
+"""``radlog train {camera-detector,radar-detector,radar-features,discriminator,point-model}``: the model trainings.
 
 Each command's body lives in its own module (``_camera_train``, ``_radar_train``, ``_discriminator_train``);
 this file only registers them.  A module that is not there is skipped.
@@ -21,6 +21,7 @@ _COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("radar-detector", "_radar_train", "radar_detector"),
     ("radar-features", "_radar_train", "radar_features"),
     ("discriminator", "_discriminator_train", "discriminator"),
+    ("point-model", "_point_model_train", "point_model"),
 )
 
 for _name, _module, _attr in _COMMANDS:

@@ -41,6 +41,7 @@ from typing import Any
 import numpy as np
 
 from radlog.errors import InputError, OutputError
+from radlog.fsutil import check_writable, remove_stale_temps, temp_path_for
 from radlog.logio.topics import FrameId, Topic
 
 CONTEXT_TOPICS = frozenset({Topic.CAMERA_CALIBRATION, Topic.TF_STATIC, Topic.CALIB_EXTRINSIC, Topic.CALIB_RESULT})
@@ -511,6 +512,22 @@ def _seekable_input(input: str) -> Iterator[str]:
         Path(tmp).unlink(missing_ok=True)
 
 
+def _recording_id(path: str, config: RerunExportConfig) -> uuid.UUID:
+    """A recording id that depends only on the input log and the config (same log, same id).
+
+    The log's size and its last MiB (the MCAP summary: chunk indexes with their CRCs) fingerprint it cheaply.
+    """
+    import hashlib
+
+    digest = hashlib.sha256(repr(config).encode())
+    with open(path, "rb") as f:
+        size = f.seek(0, os.SEEK_END)
+        f.seek(max(0, size - (1 << 20)))
+        digest.update(size.to_bytes(8, "little"))
+        digest.update(f.read())
+    return uuid.UUID(bytes=digest.digest()[:16], version=4)
+
+
 def _check_output(output: str) -> Path:
     if output in ("", "-"):
         raise InputError("radlog export rerun needs an output path (-o X.rrd); an .rrd cannot go to stdout")
@@ -519,6 +536,7 @@ def _check_output(output: str) -> Path:
         raise OutputError(f"{out}: is a directory")
     if not out.parent.resolve().is_dir():
         raise OutputError(f"{out}: the folder {out.parent} does not exist")
+    check_writable(out, "recording")
     return out
 
 
@@ -561,10 +579,17 @@ def export_rerun(
             _warn(f"{name}: no {Topic.CAMERA_CALIBRATION}: no pinhole, no projections into the image")
         if not ctx.estimates and ctx.nominal is None:
             _warn(f"{name}: no extrinsic ({Topic.CALIB_RESULT}, {Topic.CALIB_EXTRINSIC} or {Topic.TF_STATIC})")
-        tmp = out.parent / f".{out.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}.rrd"
-        rec = rr.RecordingStream(config.application_id, recording_id=uuid.uuid4(), send_properties=False)
+        remove_stale_temps(out)
+        tmp = temp_path_for(out, suffix=".rrd")
+        rec = rr.RecordingStream(config.application_id, recording_id=_recording_id(path, config), send_properties=False)
+        # rerun stamps every row with its own wall-clock `log_time`, which would overwrite the log's times on
+        # our timeline of that name (and make every export differ): the log's own times only
+        rec.set_log_time_enabled(False)
         try:
-            rec.save(str(tmp))
+            try:
+                rec.save(str(tmp))
+            except RuntimeError as err:  # rerun reports I/O failures as RuntimeError
+                raise OutputError(f"{out}: cannot write: {_one_line(err)}") from err
             drawer = _Drawer(rec, ctx, config)
             drawer.log_static()
             failed: set[str] = set()
@@ -586,8 +611,11 @@ def export_rerun(
                     progress.update(reader.bytes_read)
                 progress.update(size)
             drawer.log_trajectories()
-            rec.flush()
-            rec.disconnect()
+            try:
+                rec.flush(timeout_sec=60.0)
+                rec.disconnect()
+            except RuntimeError as err:  # e.g. the file writer stopped on a full disk
+                raise OutputError(f"{out}: cannot write: {_one_line(err)}") from err
             if not tmp.exists():
                 raise OutputError(f"{out}: rerun wrote no file")
             os.replace(tmp, out)

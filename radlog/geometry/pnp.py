@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -136,6 +136,26 @@ class SolverConfig:
             raise InputError(f"ransac_confidence must be in (0, 1), got {self.ransac_confidence}")
 
 
+class PairSigmas(NamedTuple):
+    """Per-correspondence 1σ errors, each ``[N]``; a NaN entry falls back to the solver's noise model.
+
+    Upstream stages that know more than the global :class:`RadarNoiseModel` (the match stage knows each pair's
+    class, and how far that class's radar point and box centre scatter about the object's centre) pass them here;
+    a pairs table carries them as the ``sigma_*`` columns.
+    """
+
+    range_m: FloatArray
+    """Radar point, radial (m)."""
+    azimuth_rad: FloatArray
+    """Radar point, azimuth (rad)."""
+    elevation_rad: FloatArray
+    """Radar point, elevation (rad); ignored for rows without elevation (their elevation is a nuisance)."""
+    u_px: FloatArray
+    """Pixel, horizontal (px)."""
+    v_px: FloatArray
+    """Pixel, vertical (px)."""
+
+
 @dataclass(frozen=True)
 class ExtrinsicSolution:
     """The estimated ``T_camera_radar`` with its inliers, reprojection metrics and uncertainty."""
@@ -225,6 +245,8 @@ class _Problem:
     vel_px_per_s: FloatArray | None  # [N, 2]
     cam: CameraModel
     cfg: SolverConfig
+    pixel_var_px2: FloatArray  # [N, 2] per-axis pixel variance (px²)
+    sigma_rae: FloatArray | None  # [N, 3] per-row radar 1σ (range m, azimuth rad, elevation rad); NaN = model
 
     @property
     def n(self) -> int:
@@ -251,20 +273,32 @@ class _Problem:
         noise = self.cfg.radar_noise
         if noise is None:
             return None
+        n = self.n
+        sig_r = np.full(n, noise.sigma_range_m)
+        sig_az = np.full(n, noise.sigma_azimuth_rad)
+        sig_el_meas = np.full(n, noise.sigma_elevation_rad)
+        if self.sigma_rae is not None:
+            given = self.sigma_rae
+            sig_r = np.where(np.isfinite(given[:, 0]), given[:, 0], sig_r)
+            sig_az = np.where(np.isfinite(given[:, 1]), given[:, 1], sig_az)
+            sig_el_meas = np.where(np.isfinite(given[:, 2]), given[:, 2], sig_el_meas)
         sig_el = np.where(
             self.has_el,
-            noise.sigma_elevation_rad,
+            sig_el_meas,
             self.cfg.no_elevation_prior_sigma_rad if for_gating else 0.0,
         )
-        return spherical_covariance_to_cartesian(
-            self.range_m, self.azimuth_rad, elevation_rad, noise.sigma_range_m, noise.sigma_azimuth_rad, sig_el
-        )
+        return spherical_covariance_to_cartesian(self.range_m, self.azimuth_rad, elevation_rad, sig_r, sig_az, sig_el)
 
 
-def _whitening(d_uv_d_point: FloatArray, cov_radar: FloatArray | None, pixel_sigma_px: float) -> FloatArray:
-    """Per-point whitening matrices ``W_i [N, 2, 2]`` with ``W_iᵀ W_i = Σ_i⁻¹``, ``Σ_i = σ_px² I + J Σ_radar Jᵀ``."""
+def _whitening(d_uv_d_point: FloatArray, cov_radar: FloatArray | None, pixel_var_px2: FloatArray) -> FloatArray:
+    """Per-point whitening matrices ``W_i [N, 2, 2]``: ``W_iᵀ W_i = Σ_i⁻¹``, ``Σ_i = diag(σ_u², σ_v²) + J Σ_radar Jᵀ``.
+
+    ``pixel_var_px2``: ``[N, 2]`` per-axis pixel variances (px²).
+    """
     n = d_uv_d_point.shape[0]
-    sigma = np.broadcast_to(np.eye(2) * pixel_sigma_px**2, (n, 2, 2)).copy()
+    sigma = np.zeros((n, 2, 2))
+    sigma[:, 0, 0] = pixel_var_px2[:, 0]
+    sigma[:, 1, 1] = pixel_var_px2[:, 1]
     if cov_radar is not None:
         sigma += np.einsum("nij,njk,nlk->nil", d_uv_d_point, cov_radar, d_uv_d_point)
     bad = ~np.all(np.isfinite(sigma), axis=(1, 2))
@@ -284,7 +318,7 @@ def _mahalanobis_sq(
 ) -> FloatArray:
     """Squared Mahalanobis distance ``[N]`` of each residual at pose (R, t); ``inf`` behind the camera."""
     pj = projection_jacobians(points_radar, R, t, problem.cam)
-    w = _whitening(pj.d_uv_d_point_radar, cov_radar, problem.cfg.pixel_sigma_px)
+    w = _whitening(pj.d_uv_d_point_radar, cov_radar, problem.pixel_var_px2)
     e = np.einsum("nij,nj->ni", w, pj.uv_px - problem.uv_px)
     d2 = np.sum(e * e, axis=1)
     return np.where(np.isfinite(d2) & (pj.depth_m > 0), d2, np.inf)
@@ -484,7 +518,7 @@ def _levenberg_marquardt(
     cfg = problem.cfg
     free_el = ~problem.has_el[rows]
     lin0 = _Linearisation(problem, state, rows, np.broadcast_to(np.eye(2), (rows.size, 2, 2)), estimate_dt)
-    whiten = _whitening(lin0.d_uv_d_point, _rows_cov(problem, state, rows), cfg.pixel_sigma_px)
+    whiten = _whitening(lin0.d_uv_d_point, _rows_cov(problem, state, rows), problem.pixel_var_px2[rows])
     lin = _Linearisation(problem, state, rows, whiten, estimate_dt)
     cost = _cost(problem, lin, state, rows, free_el)
     lam = 1e-3
@@ -534,8 +568,9 @@ def _fit_free_elevations(problem: _Problem, state: _State, rows: IntArray, itera
     inv_var = 1.0 / problem.cfg.no_elevation_prior_sigma_rad**2
     for _ in range(iterations):
         lin = _Linearisation(problem, state, sub, np.broadcast_to(np.eye(2), (sub.size, 2, 2)), False)
-        h = np.einsum("ni,ni->n", lin.jphi, lin.jphi) + inv_var * problem.cfg.pixel_sigma_px**2
-        g = np.einsum("ni,ni->n", lin.jphi, lin.e) + inv_var * problem.cfg.pixel_sigma_px**2 * state.elevation_rad[sub]
+        px_var = np.mean(problem.pixel_var_px2[sub], axis=1)
+        h = np.einsum("ni,ni->n", lin.jphi, lin.jphi) + inv_var * px_var
+        g = np.einsum("ni,ni->n", lin.jphi, lin.e) + inv_var * px_var * state.elevation_rad[sub]
         step = np.where(lin.valid, -g / h, 0.0)
         state = _apply(state, np.zeros(6), step, sub, np.ones(sub.size, dtype=bool))
     return state
@@ -575,6 +610,29 @@ def _validate(
         if vp.shape != uv.shape or not np.all(np.isfinite(vp)):
             raise InputError(f"velocities_px_per_s must be finite with shape {list(uv.shape)}, got {list(vp.shape)}")
     return p, uv, vr, vp
+
+
+def _validate_sigmas(sigmas: PairSigmas | None, n: int) -> FloatArray | None:
+    """``[N, 5]`` (range, azimuth, elevation, u, v) 1σ from ``sigmas``, NaN where not given; None without sigmas."""
+    if sigmas is None:
+        return None
+    cols = []
+    for name in PairSigmas._fields:
+        a = np.asarray(getattr(sigmas, name), dtype=np.float64)
+        if a.shape != (n,):
+            raise InputError(f"sigmas.{name} must have shape [{n}], got {list(a.shape)}")
+        if np.any(np.isinf(a)) or np.any(a[np.isfinite(a)] <= 0.0):
+            raise InputError(f"sigmas.{name} must be > 0 and finite (NaN: use the noise model)")
+        cols.append(a)
+    return np.stack(cols, axis=-1)
+
+
+def _pixel_variances(sig: FloatArray | None, n: int, pixel_sigma_px: float) -> FloatArray:
+    """``[N, 2]`` per-axis pixel variances (px²): the given σ_u, σ_v, or the config's σ where NaN."""
+    if sig is None:
+        return np.full((n, 2), pixel_sigma_px**2)
+    uv = np.where(np.isfinite(sig[:, 3:5]), sig[:, 3:5], pixel_sigma_px)
+    return np.asarray(uv**2, dtype=np.float64)
 
 
 def check_degeneracy(points_radar: npt.ArrayLike, uv_px: npt.ArrayLike, config: SolverConfig, what: str = "") -> None:
@@ -627,18 +685,22 @@ def solve_extrinsic(
     *,
     velocities_radar_mps: npt.ArrayLike | None = None,
     velocities_px_per_s: npt.ArrayLike | None = None,
+    sigmas: PairSigmas | None = None,
 ) -> ExtrinsicSolution:
     """Estimate ``T_camera_radar`` from radar points ``[N, 3]`` (m, radar frame; z NaN = no elevation) and their
     pixels ``uv_px [N, 2]``, for a camera ``intrinsics`` (``CameraIntrinsics`` or a :class:`CameraModel`).
 
     Pass ``velocities_radar_mps [N, 3]`` or ``velocities_px_per_s [N, 2]`` to estimate the time offset too (module
-    docstring).  Raises :class:`InputError` for malformed arrays, :class:`DegenerateGeometryError` for
-    correspondences that cannot determine the pose, :class:`CalibrationError` when no consensus is found.
+    docstring), and ``sigmas`` (:class:`PairSigmas`) to weight each pair by its own errors instead of the config's
+    noise model (NaN entries keep the model's value).  Raises :class:`InputError` for malformed arrays,
+    :class:`DegenerateGeometryError` for correspondences that cannot determine the pose, :class:`CalibrationError`
+    when no consensus is found.
     """
     cfg = config or SolverConfig()
     cam = as_camera_model(intrinsics)
     p_in, uv_in, vr_in, vp_in = _validate(points_radar, uv_px, velocities_radar_mps, velocities_px_per_s)
     n_in = p_in.shape[0]
+    sig_in = _validate_sigmas(sigmas, n_in)
     if cfg.sampling == "blocks":
         size = cfg.image_size
         if size is None:
@@ -663,6 +725,8 @@ def solve_extrinsic(
         vel_px_per_s=None if vp_in is None else vp_in[sampled],
         cam=cam,
         cfg=cfg,
+        pixel_var_px2=_pixel_variances(sig_in, n_in, cfg.pixel_sigma_px)[sampled],
+        sigma_rae=None if sig_in is None else sig_in[sampled, :3],
     )
     estimate_dt = vr_in is not None or vp_in is not None
     rng = np.random.default_rng(cfg.seed)
@@ -724,17 +788,16 @@ def _residual_mahalanobis_sq(problem: _Problem, state: _State) -> FloatArray:
     pts = problem.points(state.elevation_rad, state.time_offset_s)
     cov = problem.radar_covariance(state.elevation_rad, for_gating=False)
     pj = projection_jacobians(pts, state.R, state.t, problem.cam)
-    w = _whitening(pj.d_uv_d_point_radar, cov, problem.cfg.pixel_sigma_px)
+    w = _whitening(pj.d_uv_d_point_radar, cov, problem.pixel_var_px2)
     e = np.einsum("nij,nj->ni", w, pj.uv_px - problem.target_uv(state.time_offset_s))
     d2 = np.sum(e * e, axis=1)
     return np.where(np.isfinite(d2) & (pj.depth_m > 0), d2, np.inf)
 
 
 def _uncertainty(problem: _Problem, state: _State, rows: IntArray, estimate_dt: bool) -> PoseUncertainty:
-    cfg = problem.cfg
     free_el = ~problem.has_el[rows]
     lin0 = _Linearisation(problem, state, rows, np.broadcast_to(np.eye(2), (rows.size, 2, 2)), estimate_dt)
-    whiten = _whitening(lin0.d_uv_d_point, _rows_cov(problem, state, rows), cfg.pixel_sigma_px)
+    whiten = _whitening(lin0.d_uv_d_point, _rows_cov(problem, state, rows), problem.pixel_var_px2[rows])
     lin = _Linearisation(problem, state, rows, whiten, estimate_dt)
     h_gg, _, h_gphi, h_phiphi, _ = _normal_equations(problem, lin, state, rows, free_el)
     reduced = _reduced_normal_matrix(h_gg, h_gphi, h_phiphi)

@@ -384,9 +384,13 @@ class LogReader:
             raise self._error(f"truncated MCAP: header record cut off at byte {err.position}") from None
         if opcode != _OP_HEADER:
             raise self._error(f"corrupted MCAP: expected the header record at byte 8, found opcode 0x{opcode:02x}")
+        from mcap.exceptions import McapError
         from mcap.records import Header
 
-        header = Header.read(self._body_stream(body))
+        try:
+            header = Header.read(self._body_stream(body))
+        except (McapError, struct.error, UnicodeDecodeError, ValueError, IndexError) as err:
+            raise self._error(f"corrupted MCAP: unreadable header record at byte 8 ({type(err).__name__})") from err
         return LogHeader(header.profile, header.library)
 
     def _next_record(self) -> tuple[int, bytes, int]:
@@ -505,6 +509,7 @@ class LogReader:
         return data
 
     def _pass(self, wanted: frozenset[str] | None) -> Iterator[LogMessage]:
+        from mcap.exceptions import McapError
         from mcap.records import DataEnd, Footer, Metadata
 
         src = self._src
@@ -606,8 +611,9 @@ class LogReader:
             self.stats.salvaged = True
         except LogFormatError:
             raise
-        except (struct.error, UnicodeDecodeError, ValueError, IndexError) as err:
-            raise self._error(f"corrupted MCAP near byte {src.count}: {err}") from err
+        except (McapError, struct.error, UnicodeDecodeError, ValueError, IndexError) as err:
+            # a record body too short for its fields (mcap's EndOfFile), bad UTF-8, bad lengths
+            raise self._error(f"corrupted MCAP near byte {src.count}: {err or type(err).__name__}") from err
 
 
 def open_log(path_or_dash: str | os.PathLike[str], *, validate_crcs: bool = True, salvage: bool = False) -> LogReader:

@@ -27,7 +27,7 @@ Example::
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol
 
@@ -137,12 +137,14 @@ def run_stage(
     extra_inputs: Iterable[Any] = (),
     compression: str = "zstd",
     chunk_size: int | None = None,
+    read_ahead: int = 0,
 ) -> StageResult:
     """Run one MCAP-to-MCAP stage (see the module doc); returns the counts.
 
     ``input``/``output`` are paths or ``-``; ``config`` is the stage's resolved config dataclass
     (recorded in provenance); ``extra_inputs`` are other inputs to name in provenance (e.g. an
-    intrinsics file).
+    intrinsics file).  ``read_ahead`` > 0: a background thread reads (decompresses, CRC-checks) up to that
+    many messages ahead of the processor (:func:`_read_ahead`), for compute-heavy stages on big messages.
     """
     from radlog.logio.reader import open_log
     from radlog.logio.writer import DEFAULT_CHUNK_SIZE, open_output
@@ -172,7 +174,8 @@ def run_stage(
                     result.written += 1
                     per_topic[out.topic] = per_topic.get(out.topic, 0) + 1
 
-            for message in reader.messages():
+            messages = reader.messages()
+            for message in _read_ahead(messages, read_ahead) if read_ahead > 0 else messages:
                 result.messages_in += 1
                 topic = message.topic
                 if topic not in dropped:
@@ -184,6 +187,53 @@ def run_stage(
                 progress.update(reader.bytes_read)
             emit(processor.finish())
     return result
+
+
+def _read_ahead(messages: Iterator[LogMessage], depth: int) -> Iterator[LogMessage]:
+    """The messages of ``messages``, pulled by a daemon thread up to ``depth`` ahead of the caller.
+
+    Decompression and CRC checks (which release the GIL) then overlap the caller's work on a second core.
+    Order is kept; an error of the reader (e.g. a :class:`~radlog.errors.LogFormatError`) is raised here, at
+    its place in the stream.  When the caller stops early, the thread stops at its next message.
+    """
+    import queue
+    import threading
+
+    q: queue.Queue[tuple[int, Any]] = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+
+    def put(item: tuple[int, Any]) -> bool:
+        while not stop.is_set():
+            try:
+                q.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def pump() -> None:
+        try:
+            for m in messages:
+                if not put((0, m)):
+                    return
+            put((1, None))
+        except BaseException as err:  # handed to the caller, raised there
+            put((2, err))
+
+    worker = threading.Thread(target=pump, name="radlog-read-ahead", daemon=True)
+    worker.start()
+    try:
+        while True:
+            kind, value = q.get()
+            if kind == 0:
+                yield value
+            elif kind == 1:
+                return
+            else:
+                raise value
+    finally:
+        stop.set()
+        worker.join(timeout=1.0)
 
 
 __all__ = ["FunctionProcessor", "OutMessage", "StageProcessor", "StageResult", "StageSpec", "run_stage"]

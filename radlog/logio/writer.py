@@ -5,7 +5,9 @@
 * a path target is written to a hidden temporary file beside it (same directory, so the final
   rename is atomic), flushed, fsync'ed and renamed over the target when the ``with`` block ends
   normally; on any exception, ``KeyboardInterrupt`` or SIGTERM the temporary file is removed and an
-  existing target is left untouched;
+  existing target is left untouched; the temporary's name carries host and pid, and a temporary left
+  by a process killed with SIGKILL is removed by the next run writing the same target
+  (:func:`radlog.fsutil.remove_stale_temps`);
 * ``"-"`` writes to stdout (binary), for pipelines; a terminal is refused;
 * :meth:`LogWriter.write` registers a protobuf schema (a ``FileDescriptorSet`` of the message's file
   and its dependencies, as Foxglove expects) and a channel on first use of a topic;
@@ -17,7 +19,6 @@
 from __future__ import annotations
 
 import os
-import secrets
 import signal
 import sys
 import threading
@@ -26,6 +27,7 @@ from types import FrameType, TracebackType
 from typing import IO, Any
 
 from radlog.errors import OutputError
+from radlog.fsutil import create_temp_file
 from radlog.logio.mcapwrite import COMPRESSIONS, McapRecordWriter
 from radlog.logio.provenance import merge_chain, next_sequence, path_identity, stage_record
 from radlog.logio.records import LogChannel, LogIdentity, LogMessage, LogSchema
@@ -89,13 +91,11 @@ class LogWriter:
                 raise OutputError(f"{target}: is a directory (give a file name for the output)")
             if not os.path.isdir(directory):
                 raise OutputError(f"{target}: directory {directory} does not exist")
-            base = os.path.basename(target)
-            tmp = os.path.join(directory, f".{base}.{os.getpid()}.{secrets.token_hex(4)}.tmp")
             try:
-                fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+                fd, tmp = create_temp_file(target)
             except OSError as err:
                 raise OutputError(f"{target}: cannot write in {directory}: {err.strerror}") from err
-            self._tmp_path = tmp
+            self._tmp_path = str(tmp)
             self._file = os.fdopen(fd, "wb", buffering=1 << 20)
         self._schemas: dict[Any, int] = {}
         self._channels: dict[Any, int] = {}
@@ -111,6 +111,9 @@ class LogWriter:
                 profile=MCAP_PROFILE,
                 library=_library(),
             )
+        except BrokenPipeError:
+            self.abort()
+            raise  # the reader of our stdout is gone already: the CLI ends quietly (exit 141)
         except OSError as err:
             self.abort()
             raise OutputError(f"{self.name}: write failed: {err.strerror}") from err

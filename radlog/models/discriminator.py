@@ -17,6 +17,7 @@ Weights: ``radlog/models/weights/discriminator.pt`` (``torch.load(..., weights_o
 
 from __future__ import annotations
 
+import pickle
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -204,7 +205,9 @@ def load_discriminator(path: str | Path | None = None) -> Discriminator:
         meta = dict(blob["meta"])
         net = DiscriminatorNet(int(meta["num_features"]), tuple(int(h) for h in meta["hidden"]))
         net.load_state_dict(blob["state_dict"])
-    except (KeyError, TypeError, RuntimeError, ValueError) as err:
+    except pickle.UnpicklingError as err:  # weights_only refused a Python object: never run it
+        raise InputError(f"{p}: not discriminator weights (it holds Python objects, not only tensors)") from err
+    except (KeyError, TypeError, RuntimeError, ValueError, EOFError, OSError) as err:
         raise InputError(f"{p}: not discriminator weights ({type(err).__name__}: {err})") from err
     return Discriminator(net, meta)
 

@@ -52,6 +52,20 @@ class FeatureGeometry:
     """Smallest crop in azimuth (bins)."""
 
 
+def doppler_pooled(power: npt.NDArray[np.float32] | torch.Tensor, group: int) -> torch.Tensor:
+    """``[K, A, D // group]`` max of the power ``[K, A, D]`` over each run of ``group`` Doppler bins (float32).
+
+    Element-wise maxima of strided views (exactly the values of a reshape + ``amax``, several times faster);
+    computed once per cube, it is shared by the crops of all boxes (and by the detector's input).
+    """
+    p = torch.as_tensor(power).float()
+    D = p.shape[2]
+    m = p[..., 0 : group * (D // group) : group]
+    for j in range(1, group):
+        m = torch.maximum(m, p[..., j : group * (D // group) : group])
+    return m
+
+
 def crop_box(
     power: npt.NDArray[np.float32] | torch.Tensor,
     bins: npt.NDArray[np.int64],
@@ -59,31 +73,43 @@ def crop_box(
     azimuth_sin: npt.NDArray[np.float64],
     geo: FeatureGeometry,
     floor_db: float | None = None,
+    pooled: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Crops ``[N, 1, S, S, S]`` and scalars ``[N, 4]`` of inclusive boxes ``bins [N, >=4]`` on a cube ``[K, A, D]``.
 
-    ``floor_db``: the frame's median power in dB (computed when not given).
+    ``floor_db``: the frame's median power in dB (computed when not given).  ``pooled``: the cube's
+    :func:`doppler_pooled` power with ``group = max(D // S, 1)`` when already at hand (e.g. from the YOLO
+    detector's input): the same crops without pooling each box again.
     """
     p = torch.as_tensor(power).float()
     K, A, D = p.shape
     S = geo.crop_size
-    if floor_db is None:
-        # median over every 4th range row of the Doppler maxima: the same noise floor, 4x cheaper than all rows
-        floor_db = float(torch.log10(p[::4].amax(dim=2).clamp_min(1e-6)).median()) * 10.0
+    g = max(D // S, 1)
     b = np.asarray(bins, dtype=np.int64).reshape(-1, np.shape(bins)[-1] if np.ndim(bins) == 2 else 4)
     n = b.shape[0]
     crops = torch.zeros((n, 1, S, S, S))
     scal = torch.zeros((n, NUM_SCALARS))
+    if n == 0:
+        return crops, scal
+    if floor_db is None:
+        # median over every 4th range row of the Doppler maxima: the same noise floor, 4x cheaper than all rows
+        if pooled is not None and g * (D // g) == D:
+            rows = pooled[::4].amax(dim=2)  # the max of the group maxima: the same values
+        else:
+            rows = p[::4].amax(dim=2)
+        floor_db = float(torch.log10(rows.clamp_min(1e-6)).median()) * 10.0
     dr = float(range_m[1] - range_m[0]) if len(range_m) > 1 else 1.0
     du = float(azimuth_sin[1] - azimuth_sin[0]) if len(azimuth_sin) > 1 else 1.0
-    g = max(D // S, 1)
     for k in range(n):
         r0, r1, a0, a1 = (int(v) for v in b[k, :4])
         r0, r1 = _widen(r0 - 1, r1 + 1, geo.min_range_bins, K)
         a0, a1 = _widen(a0 - 1, a1 + 1, geo.min_azimuth_bins, A)
-        sub = p[r0 : r1 + 1, a0 : a1 + 1]  # [r, a, D]
-        sub = sub[..., : g * (D // g)].reshape(sub.shape[0], sub.shape[1], D // g, g).amax(dim=3)
-        db = torch.log10(sub.clamp_min(1e-6)).mul_(10.0)
+        if pooled is None:
+            sub = p[r0 : r1 + 1, a0 : a1 + 1]  # [r, a, D]
+            sub = sub[..., : g * (D // g)].reshape(sub.shape[0], sub.shape[1], D // g, g).amax(dim=3)
+        else:
+            sub = pooled[r0 : r1 + 1, a0 : a1 + 1]  # the same values, pooled once for the cube
+        db = torch.log10(sub.clamp_min(1e-6)).mul_(10.0)  # [r, a, D // g]
         peak = float(db.max())
         x = db.sub_(floor_db).div_(10.0)[None, None]
         crops[k] = nn.functional.interpolate(x, size=(S, S, S), mode="trilinear", align_corners=False)[0]
@@ -147,13 +173,17 @@ class RadarFeatureExtractor:
         bins: npt.NDArray[np.int64],
         range_m: npt.NDArray[np.float64],
         azimuth_sin: npt.NDArray[np.float64],
+        pooled: torch.Tensor | None = None,
     ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
-        """``(embedding [N, E], class probabilities [N, C])`` of boxes ``bins [N, >=4]`` on one cube ``[K, A, D]``."""
+        """``(embedding [N, E], class probabilities [N, C])`` of boxes ``bins [N, >=4]`` on one cube ``[K, A, D]``.
+
+        ``pooled``: the cube's :func:`doppler_pooled` power (group ``D // crop_size``) when already computed.
+        """
         n = int(np.shape(bins)[0])
         if n == 0:
             return np.zeros((0, self.geo.embedding_dim), np.float32), np.zeros((0, len(CLASSES)), np.float32)
         with torch.inference_mode():
-            crops, scal = crop_box(power, bins, range_m, azimuth_sin, self.geo)
+            crops, scal = crop_box(power, bins, range_m, azimuth_sin, self.geo, pooled=pooled)
             emb, logits = self.model(crops, scal)
             return emb.numpy().astype(np.float32), torch.softmax(logits, dim=1).numpy().astype(np.float32)
 
@@ -173,4 +203,5 @@ __all__ = [
     "RadarFeatureNet",
     "crop_box",
     "default_features_path",
+    "doppler_pooled",
 ]

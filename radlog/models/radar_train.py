@@ -134,7 +134,7 @@ def save_collection(path: str | Path, c: Collection) -> None:
 def load_collection(path: str | Path) -> Collection:
     """A cached collection (InputError when the file is not one)."""
     try:
-        with np.load(path) as z:
+        with np.load(path, allow_pickle=False) as z:
             return Collection(**{k: z[k] for k in Collection._fields})
     except (OSError, KeyError, ValueError) as err:
         raise InputError(f"{path}: not a radlog radar training cache ({err})") from err
@@ -263,6 +263,10 @@ class DetectorTrainConfig:
     """Augment by mirroring azimuth (the array is symmetric)."""
     range_shift: int = 6
     """Augment by shifting each frame by up to this many input rows in range (boxes follow; 0 = off)."""
+    offset_span: int = 3
+    """The model's centre-offset span in cells (:attr:`~radlog.models.radar_yolo.YoloGeometry.offset_span`)."""
+    regression_radius: int = 1
+    """Cells around each box's centre cell that also learn its box and class (0: the centre cell only)."""
 
 
 @dataclass(frozen=True)
@@ -336,7 +340,7 @@ def train_detector(train: Collection, cfg: DetectorTrainConfig, log: Any = None)
 
     torch.manual_seed(cfg.seed)
     torch.set_num_threads(cfg.threads)
-    geo = YoloGeometry()
+    geo = YoloGeometry(offset_span=cfg.offset_span)
     model = RadarYoloNet(geo)
     F = train.inputs.shape[0]
     A = geo.azimuth_bins
@@ -366,8 +370,8 @@ def train_detector(train: Collection, cfg: DetectorTrainConfig, log: Any = None)
                 if shift:
                     x[k] = _shift_rows(x[k], shift)
                     boxes, cls = _shift_boxes(boxes, cls, shift * geo.range_pool, K)
-                tg.append(encode_targets(boxes, cls, geo))
-            loss, _ = yolo_loss(model(x), tg)
+                tg.append(encode_targets(boxes, cls, geo, cfg.regression_radius))
+            loss, _ = yolo_loss(model(x), tg, geo)
             opt.zero_grad()
             loss.backward()  # type: ignore[no-untyped-call]
             progress = _set_lr(opt, cfg.lr, step, steps, time.perf_counter() - t0, cfg.max_minutes * 60)

@@ -10,6 +10,9 @@ per grid cell: objectness, box centre offset within the cell (2), log box size i
 scores (:data:`~radlog.models.radar_dataset.CLASSES`).  Training targets (:func:`encode_targets`): each
 labelled box is assigned to the cell of its centre; the objectness target is a Gaussian around it
 (CenterNet-style focal loss), so decoding (:func:`decode_boxes`) takes local maxima of the objectness.
+With ``regression_radius`` 1 (the shipped recipe) the 8 neighbours of the centre cell learn the box and class
+too (their centre offset spans -1..2 cells, ``YoloGeometry.offset_span`` 3): an objectness peak that lands
+one cell off still decodes to a trained box.
 
 Boxes are in bin-index units of the full cube: centre ``(range index, azimuth index)`` and size (bins), a
 labelled inclusive box ``[r0, r1] x [a0, a1]`` having centre ``((r0 + r1) / 2, (a0 + a1) / 2)`` and size
@@ -39,6 +42,8 @@ from radlog.models.radar_dataset import CLASSES
 ARCH: str = "radar-yolo-v1"
 """Architecture tag stored in the weights."""
 DETECTOR_NAME: str = "yolo-rad-v1"
+#: Bird's-eye IoU above which :func:`decode_boxes` suppresses the weaker of two boxes (models with offset_span > 1).
+NMS_IOU: float = 0.6
 #: Weight of the L1 box loss (offset + log size) against the objectness focal loss and the class loss.
 BOX_LOSS_WEIGHT: float = 1.0
 
@@ -61,6 +66,10 @@ class YoloGeometry:
     """Grid cell size in input pixels (the network's total stride)."""
     width: int = 16
     """Channels of the first stage (the second has twice as many)."""
+    offset_span: int = 1
+    """Cells the predicted centre offset can span: ``offset_span * sigmoid(logit) - (offset_span - 1) / 2``
+    (1: the centre lies in the predicting cell, ``radar-yolo-v1`` weights without this field; 3: it may
+    lie in a neighbouring cell, so the neighbours of a box's centre cell can regress its box too)."""
 
     @property
     def input_shape(self) -> tuple[int, int, int]:
@@ -78,6 +87,10 @@ class YoloGeometry:
         """Full-cube bins per grid cell: (range, azimuth)."""
         return (self.range_pool * self.stride, self.stride)
 
+    def offset(self, logit: torch.Tensor) -> torch.Tensor:
+        """Centre offset (cells, from the cell's corner) of offset logits."""
+        return torch.sigmoid(logit) * self.offset_span - (self.offset_span - 1) / 2
+
     def check_cube(self, shape: tuple[int, ...], source: str = "cube") -> None:
         """Raise ConfigError when a cube ``[K, A, D]`` does not have the trained shape."""
         want = (self.range_bins, self.azimuth_bins, self.doppler_bins)
@@ -87,14 +100,45 @@ class YoloGeometry:
             )
 
 
-def yolo_input(power: npt.NDArray[Any] | torch.Tensor, geo: YoloGeometry) -> torch.Tensor:
-    """Network input ``[G, K / range_pool, A]`` (float32) of one cube's linear power ``[K, A, D]``."""
+def yolo_input(
+    power: npt.NDArray[Any] | torch.Tensor, geo: YoloGeometry, pooled: torch.Tensor | None = None
+) -> torch.Tensor:
+    """Network input ``[G, K / range_pool, A]`` (float32) of one cube's linear power ``[K, A, D]``.
+
+    The max over each (range rows of a pool x Doppler group) is taken as element-wise maxima of strided
+    views (the same values as one 5-D ``amax``, several times faster on a CPU).  ``pooled``: the cube's
+    power already max-pooled over the Doppler groups, ``[K, A, G]``
+    (:func:`radlog.models.radar_features.doppler_pooled` with ``group = D / G``), when at hand.
+    """
+    K, A, D = power.shape
+    rp, dg = geo.range_pool, D // geo.doppler_groups
+    if pooled is None:
+        p = torch.as_tensor(power).float()
+        x = p[0::rp]
+        for i in range(1, rp):
+            x = torch.maximum(x, p[i::rp])  # [K', A, D]
+        m = x[..., 0::dg]
+        for j in range(1, dg):
+            m = torch.maximum(m, x[..., j::dg])  # [K', A, G]
+    else:
+        if tuple(pooled.shape) != (K, A, geo.doppler_groups):
+            raise ConfigError(f"pooled power of shape {list(pooled.shape)}, expected {[K, A, geo.doppler_groups]}")
+        m = pooled[0::rp]
+        for i in range(1, rp):
+            m = torch.maximum(m, pooled[i::rp])  # [K', A, G]
+    db = torch.log10(m.clamp_min(1e-6)).mul_(10.0)
+    floor = db.flatten()[::7].median()  # the median of every 7th cell: the same floor to ~0.01 dB, 20x cheaper
+    return db.sub_(floor).div_(10.0).permute(2, 0, 1).contiguous()
+
+
+def _yolo_input_reference(power: npt.NDArray[Any] | torch.Tensor, geo: YoloGeometry) -> torch.Tensor:
+    """:func:`yolo_input` as one 5-D ``amax`` (the definition; tests compare the two)."""
     p = torch.as_tensor(power).float()
     K, A, D = p.shape
     g = geo.doppler_groups
     p = p.view(K // geo.range_pool, geo.range_pool, A, g, D // g).amax(dim=(1, 4))  # [K', A, G]
     db = torch.log10(p.clamp_min(1e-6)).mul_(10.0)
-    floor = db.flatten()[::7].median()  # the median of every 7th cell: the same floor to ~0.01 dB, 20x cheaper
+    floor = db.flatten()[::7].median()
     return db.sub_(floor).div_(10.0).permute(2, 0, 1).contiguous()
 
 
@@ -156,14 +200,34 @@ class YoloTargets(NamedTuple):
     """``[M, 4]`` offset within the cell (range, azimuth; 0..1) and log size in cells (range, azimuth)."""
     cls: npt.NDArray[np.int64]
     """``[M]`` class index."""
+    reg_cells: npt.NDArray[np.int64]
+    """``[Q]`` cells trained to regress a box and class (the centre cells, and with ``radius`` their
+    neighbours; each cell belongs to the box whose centre is nearest in units of its Gaussian)."""
+    reg_box: npt.NDArray[np.float32]
+    """``[Q, 4]`` their targets: centre offset from the cell (cells; -1..2 for neighbours) and log size."""
+    reg_cls: npt.NDArray[np.int64]
+    """``[Q]`` their class."""
+    reg_weight: npt.NDArray[np.float32]
+    """``[Q]`` loss weight: 1 at a centre cell, ``max(Gaussian, 0.3)`` at a neighbour."""
 
 
-def encode_targets(boxes: npt.NDArray[np.int64], classes: npt.NDArray[np.int64], geo: YoloGeometry) -> YoloTargets:
-    """Targets from inclusive bin boxes ``[M, >=4]`` (range min, max, azimuth min, max, ...) and classes ``[M]``."""
+def encode_targets(
+    boxes: npt.NDArray[np.int64], classes: npt.NDArray[np.int64], geo: YoloGeometry, radius: int = 0
+) -> YoloTargets:
+    """Targets from inclusive bin boxes ``[M, >=4]`` (range min, max, azimuth min, max, ...) and classes ``[M]``.
+
+    ``radius``: also train the cells within this many cells (Chebyshev) of each centre cell to regress the
+    box (needs ``geo.offset_span >= 2 radius + 1``): where the objectness peak lands one cell off, the
+    decoded box is still trained.
+    """
     H, W = geo.grid_shape
     cr, ca = geo.cell_bins
+    if radius and geo.offset_span < 2 * radius + 1:
+        raise ConfigError(f"regression radius {radius} needs offset_span >= {2 * radius + 1}, got {geo.offset_span}")
     heat = np.zeros((H, W), dtype=np.float32)
     idx, tbox, tcls = [], [], []
+    owner_w = np.full(H * W, -1.0)
+    owner: dict[int, tuple[float, list[float], int, float]] = {}
     rr, aa = np.meshgrid(np.arange(H), np.arange(W), indexing="ij")
     for (r0, r1, a0, a1), c in zip(np.asarray(boxes)[:, :4], classes, strict=True):
         rc = (r0 + r1 + 1) / 2 / cr  # centre in cells (continuous; cell i spans [i, i + 1))
@@ -176,18 +240,40 @@ def encode_targets(boxes: npt.NDArray[np.int64], classes: npt.NDArray[np.int64],
         idx.append(i * W + j)
         tbox.append([rc - i, ac - j, np.log(hr), np.log(ha)])
         tcls.append(int(c))
+        for di in range(-radius, radius + 1):
+            for dj in range(-radius, radius + 1):
+                ii, jj = i + di, j + dj
+                if not (0 <= ii < H and 0 <= jj < W):
+                    continue
+                k = ii * W + jj
+                gk = 2.0 if (di, dj) == (0, 0) else float(g[ii, jj])  # a centre cell always wins
+                if gk > owner_w[k]:
+                    owner_w[k] = gk
+                    owner[k] = (gk, [rc - ii, ac - jj, np.log(hr), np.log(ha)], int(c), 1.0 if gk > 1 else max(gk, 0.3))
     for k in idx:
         heat.flat[k] = 1.0
+    reg = sorted(owner)
     return YoloTargets(
         heat,
         np.asarray(idx, dtype=np.int64),
         np.asarray(tbox, dtype=np.float32).reshape(-1, 4),
         np.asarray(tcls, dtype=np.int64),
+        np.asarray(reg, dtype=np.int64),
+        np.asarray([owner[k][1] for k in reg], dtype=np.float32).reshape(-1, 4),
+        np.asarray([owner[k][2] for k in reg], dtype=np.int64),
+        np.asarray([owner[k][3] for k in reg], dtype=np.float32),
     )
 
 
-def yolo_loss(out: torch.Tensor, targets: list[YoloTargets]) -> tuple[torch.Tensor, dict[str, float]]:
-    """Focal objectness loss (CenterNet) + L1 box + cross-entropy class, for a batch ``out [B, 5 + C, H, W]``."""
+def yolo_loss(
+    out: torch.Tensor, targets: list[YoloTargets], geo: YoloGeometry | None = None
+) -> tuple[torch.Tensor, dict[str, float]]:
+    """Focal objectness loss (CenterNet) + L1 box + cross-entropy class, for a batch ``out [B, 5 + C, H, W]``.
+
+    Box and class losses are weighted means over the targets' regression cells (``reg_*``); ``geo`` gives
+    the offset parameterisation (default: :class:`YoloGeometry`'s).
+    """
+    geo = geo or YoloGeometry()
     B, _, H, W = out.shape
     heat_t = torch.from_numpy(np.stack([t.heat for t in targets]))
     logit = out[:, 0]
@@ -198,15 +284,18 @@ def yolo_loss(out: torch.Tensor, targets: list[YoloTargets]) -> tuple[torch.Tens
     n_pos = max(int(pos.sum()), 1)
     obj = (pos_loss + neg_loss) / n_pos
     flat = out.view(B, out.shape[1], H * W)
-    b_idx = torch.cat([torch.full((len(t.cells),), i, dtype=torch.long) for i, t in enumerate(targets)])
-    c_idx = torch.from_numpy(np.concatenate([t.cells for t in targets]))
+    b_idx = torch.cat([torch.full((len(t.reg_cells),), i, dtype=torch.long) for i, t in enumerate(targets)])
+    c_idx = torch.from_numpy(np.concatenate([t.reg_cells for t in targets]))
     if c_idx.numel():
-        sel = flat[b_idx, :, c_idx]  # [M, 5 + C]
-        tb = torch.from_numpy(np.concatenate([t.box for t in targets]))
-        box = (torch.sigmoid(sel[:, 1:3]) - tb[:, :2]).abs().sum(1).mean() + (sel[:, 3:5] - tb[:, 2:]).abs().sum(
-            1
-        ).mean()
-        cls = nn.functional.cross_entropy(sel[:, 5:], torch.from_numpy(np.concatenate([t.cls for t in targets])))
+        sel = flat[b_idx, :, c_idx]  # [Q, 5 + C]
+        tb = torch.from_numpy(np.concatenate([t.reg_box for t in targets]))
+        w = torch.from_numpy(np.concatenate([t.reg_weight for t in targets]))
+        l1 = (geo.offset(sel[:, 1:3]) - tb[:, :2]).abs().sum(1) + (sel[:, 3:5] - tb[:, 2:]).abs().sum(1)
+        box = (w * l1).sum() / w.sum()
+        ce = nn.functional.cross_entropy(
+            sel[:, 5:], torch.from_numpy(np.concatenate([t.reg_cls for t in targets])), reduction="none"
+        )
+        cls = (w * ce).sum() / w.sum()
     else:
         box = cls = out.sum() * 0.0
     total = obj + BOX_LOSS_WEIGHT * box + cls
@@ -239,35 +328,77 @@ class DecodedBoxes(NamedTuple):
         return out.astype(np.int64)
 
 
+def _nms_keep(boxes: DecodedBoxes, geo: YoloGeometry, iou_threshold: float) -> npt.NDArray[np.int64]:
+    """Indices (into ``boxes``, sorted by descending score) that greedy NMS on bird's-eye boxes keeps.
+
+    The bird's-eye box of a RAD box is its polar sector's x-y bounding box (the AP metric's,
+    :func:`radlog.models.radar_train.bev_boxes`); IoU does not depend on the range bin size, so the sectors
+    are built in range-bin units on the ``radlog rad`` azimuth grid (``u = -1 + 2 b / A``).
+    """
+    from radlog.models.radar_train import bev_boxes, iou_matrix
+
+    n = len(boxes.score)
+    if n <= 1:
+        return np.arange(n, dtype=np.int64)
+    bev = bev_boxes(
+        boxes.inclusive_bins(geo),
+        np.arange(geo.range_bins, dtype=np.float64),
+        -1.0 + 2.0 * np.arange(geo.azimuth_bins, dtype=np.float64) / geo.azimuth_bins,
+    )
+    iou = iou_matrix(bev, bev)
+    suppressed = np.zeros(n, dtype=bool)
+    keep = []
+    for i in range(n):
+        if not suppressed[i]:
+            keep.append(i)
+            suppressed |= iou[i] > iou_threshold
+    return np.asarray(keep, dtype=np.int64)
+
+
 def decode_boxes(
-    out: torch.Tensor, geo: YoloGeometry, threshold: float = 0.3, max_boxes: int = 64
+    out: torch.Tensor, geo: YoloGeometry, threshold: float = 0.3, max_boxes: int = 64, nms_iou: float = NMS_IOU
 ) -> list[DecodedBoxes]:
-    """Boxes of a batch of head outputs ``[B, 5 + C, H, W]``: objectness local maxima (3x3) above ``threshold``."""
+    """Boxes of a batch of head outputs ``[B, 5 + C, H, W]`` whose objectness exceeds ``threshold``.
+
+    A model whose neighbour cells were trained to regress boxes (``geo.offset_span > 1``): every cell above
+    the threshold proposes its box, and greedy non-maximum suppression on bird's-eye boxes (IoU above
+    ``nms_iou``, :func:`_nms_keep`) removes the copies that the cells around one object propose, while
+    adjacent objects (pedestrians side by side, a person beside a car: centres one cell apart) keep their
+    own boxes.  A ``radar-yolo-v1`` model of ``offset_span`` 1 (only centre cells trained): objectness local
+    maxima (3x3).  At most ``max_boxes`` per frame, strongest first.
+    """
     cr, ca = geo.cell_bins
     heat = torch.sigmoid(out[:, 0:1])
-    peak = heat == nn.functional.max_pool2d(heat, 3, 1, 1)
+    by_peak = geo.offset_span == 1
+    peak = heat == nn.functional.max_pool2d(heat, 3, 1, 1) if by_peak else None
     result = []
     for b in range(out.shape[0]):
         h = heat[b, 0]
-        mask = peak[b, 0] & (h > threshold)
+        mask = h > threshold
+        if peak is not None:
+            mask &= peak[b, 0]
         ii, jj = torch.nonzero(mask, as_tuple=True)
         o = out[b][:, ii, jj]  # [5 + C, N]
         prob = torch.softmax(o[5:], dim=0)
         pmax, cls = prob.max(dim=0)
         score = h[ii, jj] * pmax
-        order = torch.argsort(score, descending=True)[:max_boxes]
-        off = torch.sigmoid(o[1:3])
+        order = torch.argsort(score, descending=True)[: max_boxes if by_peak else 4 * max_boxes]
+        off = geo.offset(o[1:3])
         center = torch.stack([(ii + off[0]) * cr, (jj + off[1]) * ca], dim=1) - 0.5
         size = torch.stack([torch.exp(o[3]) * cr, torch.exp(o[4]) * ca], dim=1)
-        result.append(
-            DecodedBoxes(
-                center[order].double().numpy(),
-                size[order].double().clamp_min(1.0).numpy(),
-                score[order].double().numpy(),
-                cls[order].numpy().astype(np.int64),
-                prob[:, order].T.double().numpy(),
-            )
+        boxes = DecodedBoxes(
+            center[order].double().numpy(),
+            size[order].double().clamp_min(1.0).numpy(),
+            score[order].double().numpy(),
+            cls[order].numpy().astype(np.int64),
+            prob[:, order].T.double().numpy(),
         )
+        if not by_peak:
+            keep = _nms_keep(boxes, geo, nms_iou)[:max_boxes]
+            boxes = DecodedBoxes(
+                boxes.center[keep], boxes.size[keep], boxes.score[keep], boxes.cls[keep], boxes.class_prob[keep]
+            )
+        result.append(boxes)
     return result
 
 
@@ -356,12 +487,15 @@ class RadarYoloDetector:
         load_state_strict(model, sd, path)
         return cls(model, geo, threshold)
 
-    def predict(self, powers: list[npt.NDArray[np.float32]]) -> list[DecodedBoxes]:
-        """Decoded boxes of a batch of cubes' power ``[K, A, D]``."""
+    def predict(
+        self, powers: list[npt.NDArray[np.float32]], pooled: list[torch.Tensor] | None = None
+    ) -> list[DecodedBoxes]:
+        """Decoded boxes of a batch of cubes' power ``[K, A, D]`` (``pooled``: see :func:`yolo_input`)."""
         for p in powers:
             self.geo.check_cube(p.shape)
         with torch.inference_mode():
-            x = torch.stack([yolo_input(p, self.geo) for p in powers])
+            pools = pooled if pooled is not None else [None] * len(powers)
+            x = torch.stack([yolo_input(p, self.geo, q) for p, q in zip(powers, pools, strict=True)])
             return decode_boxes(self.model(x), self.geo, self.threshold)
 
 
@@ -375,6 +509,7 @@ def default_detector_path() -> Any:
 __all__ = [
     "ARCH",
     "DETECTOR_NAME",
+    "NMS_IOU",
     "DecodedBoxes",
     "RadarYoloDetector",
     "RadarYoloNet",

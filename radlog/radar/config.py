@@ -11,6 +11,7 @@ Antenna phase-centre positions are given in that frame, in units of half the des
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -114,6 +115,25 @@ class RadarConfig:
     """Phase-centre geometry of the device's TX and RX channels."""
 
     def __post_init__(self) -> None:
+        for name in (
+            "start_freq_hz",
+            "freq_slope_hz_per_s",
+            "idle_time_s",
+            "adc_start_time_s",
+            "ramp_end_time_s",
+            "sample_rate_sps",
+            "frame_period_s",
+        ):
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                raise ConfigError(f"{name} must be a finite number, got {value}")
+        if self.start_freq_hz <= 0:
+            raise ConfigError(f"chirp start frequency must be positive, got {self.start_freq_hz} Hz")
+        if self.idle_time_s < 0 or self.adc_start_time_s < 0 or self.ramp_end_time_s <= 0:
+            raise ConfigError(
+                f"chirp times must be non-negative and the ramp positive, got idle {self.idle_time_s} s, "
+                f"ADC start {self.adc_start_time_s} s, ramp end {self.ramp_end_time_s} s"
+            )
         if self.num_adc_samples <= 0:
             raise ConfigError(f"numAdcSamples must be positive, got {self.num_adc_samples}")
         if self.sample_rate_sps <= 0:
@@ -147,6 +167,8 @@ class RadarConfig:
                 f"ADC sampling ({self.num_adc_samples} samples at {self.sample_rate_sps / 1e6:g} Msps from "
                 f"{self.adc_start_time_s * 1e6:g} us) does not fit the {self.ramp_end_time_s * 1e6:g} us ramp"
             )
+        if not (math.isfinite(self.center_freq_hz) and self.center_freq_hz > 0):
+            raise ConfigError(f"the chirp's centre frequency {self.center_freq_hz} Hz is not a positive finite number")
 
     # --- shapes ---
     @property

@@ -60,8 +60,9 @@ def _check_layout(cfg: RadarConfig) -> None:
     if cfg.num_lanes != 2:
         raise ConfigError(f"{cfg.num_lanes} LVDS lanes: radlog reads the 2-lane xWR16xx/xWR18xx DCA1000 layout only")
     per_frame = cfg.num_chirps_per_frame * cfg.num_rx * cfg.num_adc_samples
-    if cfg.complex_output and per_frame % 2:
-        raise ConfigError(f"{per_frame} complex samples per frame: the 2-lane layout needs an even count")
+    if per_frame % 2:  # a 2-lane group holds two samples (complex or real): frames are whole groups
+        kind = "complex" if cfg.complex_output else "real"
+        raise ConfigError(f"{per_frame} {kind} samples per frame: the 2-lane layout needs an even count")
 
 
 def _unpack_lanes(words: npt.NDArray[np.int16], out: npt.NDArray[np.int16], iq_swap: bool) -> None:

@@ -19,6 +19,8 @@ from radlog.radar.config import AntennaGeometry, RadarConfig
 ADC_BITS_BY_CODE: dict[int, int] = {0: 12, 1: 14, 2: 16}
 #: ADC bits -> code (inverse of :data:`ADC_BITS_BY_CODE`).
 ADC_CODE_BY_BITS: dict[int, int] = {v: k for k, v in ADC_BITS_BY_CODE.items()}
+#: Last index of the mmWaveLink chirp table (``rlChirpCfg_t`` / ``chirpCfg`` hold indices 0..511).
+MAX_CHIRP_INDEX: int = 511
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,18 @@ def mask_bits(mask: int) -> tuple[int, ...]:
     return tuple(i for i in range(mask.bit_length()) if mask >> i & 1)
 
 
+def check_chirp_range(start: int, end: int) -> str | None:
+    """Why a chirp-table index range ``start..end`` (inclusive) is impossible, or None when it is valid.
+
+    Bounds the range before anything iterates over it: indices are 0..:data:`MAX_CHIRP_INDEX`.
+    """
+    if end < start:
+        return f"chirpEndIdx {end} is before chirpStartIdx {start}"
+    if start < 0 or end > MAX_CHIRP_INDEX:
+        return f"chirp indices {start}..{end} are outside the chirp table 0..{MAX_CHIRP_INDEX}"
+    return None
+
+
 def bits_mask(indices: tuple[int, ...] | list[int]) -> int:
     """Bit mask with the given bit indices set."""
     m = 0
@@ -115,10 +129,9 @@ def build_radar_config(
         raise ConfigError(f"{source}: no RX channel is enabled (rxChannelEn = 0)")
     if tx_mask == 0:
         raise ConfigError(f"{source}: no TX channel is enabled (txChannelEn = 0)")
-    if frame.chirp_end_idx < frame.chirp_start_idx:
-        raise ConfigError(
-            f"{source}: frame chirpEndIdx {frame.chirp_end_idx} is before chirpStartIdx {frame.chirp_start_idx}"
-        )
+    bad_range = check_chirp_range(frame.chirp_start_idx, frame.chirp_end_idx)
+    if bad_range is not None:
+        raise ConfigError(f"{source}: frame {bad_range}")
     chirp_tx: list[tuple[int, ...]] = []
     profile_ids: set[int] = set()
     for idx in range(frame.chirp_start_idx, frame.chirp_end_idx + 1):

@@ -39,6 +39,7 @@ from radlog.radar.formats import (
     ProfileParams,
     bits_mask,
     build_radar_config,
+    check_chirp_range,
     ghz,
     ksps,
     mhz_per_us,
@@ -215,8 +216,9 @@ def parse_mmwave_json(text: str, source: str) -> RadarConfig:
         c = doc.obj(entry, "rlChirpCfg_t", f"{rfw}.rlChirps[{i}]")
         start = doc.integer(c, "chirpStartIdx", cw)
         end = doc.integer(c, "chirpEndIdx", cw)
-        if end < start:
-            raise doc.fail(cw, f"chirpEndIdx {end} is before chirpStartIdx {start}")
+        bad_range = check_chirp_range(start, end)
+        if bad_range is not None:
+            raise doc.fail(cw, bad_range)
         params = ChirpParams(profile_id=doc.integer(c, "profileId", cw), tx_mask=doc.integer(c, "txEnable", cw))
         for idx in range(start, end + 1):
             if idx in chirps and chirps[idx] != params:

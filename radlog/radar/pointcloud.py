@@ -17,6 +17,7 @@ Pure numpy (plus plain file reading); nothing here knows MCAP.
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -122,6 +123,8 @@ def read_kitti_calib(path: str | os.PathLike[str]) -> KittiCalib:
             raise CaptureFormatError(f"{p}: no '{key}' line")
         if len(v) != 12:
             raise CaptureFormatError(f"{p}: '{key}' has {len(v)} values, expected 12 (3 x 4)")
+        if not all(math.isfinite(x) for x in v):
+            raise CaptureFormatError(f"{p}: '{key}' has non-finite values")
         mats.append(np.array(v).reshape(3, 4))
     tr = np.vstack([mats[1], [0.0, 0.0, 0.0, 1.0]])
     return KittiCalib(P2=mats[0], Tr_velo_to_cam=tr)

@@ -16,6 +16,7 @@ commands and wrong arity are a :class:`ConfigError` naming ``file:line``.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from radlog import __version__
@@ -29,6 +30,7 @@ from radlog.radar.formats import (
     ProfileParams,
     bits_mask,
     build_radar_config,
+    check_chirp_range,
     ghz,
     ksps,
     mhz_per_us,
@@ -124,9 +126,12 @@ def parse_sdk_cfg(text: str, source: str) -> RadarConfig:
 
         def num(i: int, name: str, line_no: int = line_no, args: list[str] = args, cmd: str = cmd) -> float:
             try:
-                return float(args[i])
+                value = float(args[i])
             except ValueError:
                 raise _fail(source, line_no, f"{cmd} {name}: not a number: {args[i]!r}") from None
+            if not math.isfinite(value):
+                raise _fail(source, line_no, f"{cmd} {name}: not a finite number: {args[i]!r}")
+            return value
 
         def integer(i: int, name: str, line_no: int = line_no, args: list[str] = args, cmd: str = cmd) -> int:
             try:
@@ -179,8 +184,9 @@ def parse_sdk_cfg(text: str, source: str) -> RadarConfig:
             )
         elif cmd == "chirpCfg":
             start, end = integer(0, "startIdx"), integer(1, "endIdx")
-            if end < start:
-                raise _fail(source, line_no, f"chirpCfg: endIdx {end} is before startIdx {start}")
+            bad_range = check_chirp_range(start, end)
+            if bad_range is not None:
+                raise _fail(source, line_no, f"chirpCfg: {bad_range}")
             params = ChirpParams(profile_id=integer(2, "profileId"), tx_mask=integer(7, "txEnable"))
             for idx in range(start, end + 1):
                 if idx in chirps and chirps[idx] != params:

@@ -63,6 +63,9 @@ class CalibrateConfig:
     """Matching."""
     solve: SolveStageConfig = field(default_factory=default_solve_config)
     """Solver (batch or online); by default every matched pair is used (:func:`default_solve_config`)."""
+    threads: int = 2
+    """Pipeline threads: 2 runs reading + RAD on one thread and detection + matching + solving on another
+    (same results, faster on a multi-core CPU); 1 runs the chain on one thread."""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` for an impossible option."""
@@ -72,6 +75,8 @@ class CalibrateConfig:
             raise ConfigError("calibrate needs camera detections: pass --camera-detector (e.g. import:PATH)")
         self.match.validate()
         self.solve.validate()
+        if self.threads not in (1, 2):
+            raise ConfigError(f"--threads must be 1 or 2, got {self.threads}")
 
 
 @dataclass(frozen=True)
@@ -207,28 +212,125 @@ class CalibrateRun(NamedTuple):
 
 
 def _run_chain(source: Iterable[MemMessage], stages: list[ChainStage], sink: Any | None, progress: Any | None) -> None:
-    """Push every source message through the stages; ``sink(topic, message, t_ns)`` gets what is kept."""
-
-    def push(level: int, msgs: Iterable[MemMessage]) -> None:
-        for m in msgs:
-            if level == len(stages):
-                if sink is not None and m.topic not in HEAVY_TOPICS:
-                    sink(m)
-                continue
-            st = stages[level]
-            if m.topic in st.consumes:
-                # the consumed message itself flows on first (pass-through), then the stage's outputs
-                push(level + 1, [m])
-                push(level + 1, _mem(st.processor.on_message(m)))
-            else:
-                push(level + 1, [m])
-
+    """Push every source message through the stages; ``sink(message)`` gets what is kept (not the heavy topics)."""
+    keep = _keeper(sink)
     for m in source:
-        push(0, [m])
+        _push_from(0, [m], stages, keep)
         if progress is not None and m.topic == Topic.RADAR_ADC:
             progress.advance()
     for level, st in enumerate(stages):
-        push(level + 1, _mem(st.processor.finish()))
+        _push_from(level + 1, _mem(st.processor.finish()), stages, keep)
+
+
+def _keeper(sink: Any | None) -> Any | None:
+    """``sink`` restricted to the topics calibrate keeps (:data:`HEAVY_TOPICS` are dropped)."""
+    if sink is None:
+        return None
+
+    def keep(m: MemMessage) -> None:
+        if m.topic not in HEAVY_TOPICS:
+            sink(m)
+
+    return keep
+
+
+_END = object()
+"""Marks the end of the producer's stream in :func:`_run_chain_pipelined`."""
+
+
+class _Failed(NamedTuple):
+    error: BaseException
+
+
+def _run_chain_pipelined(
+    source: Iterable[MemMessage],
+    stages: list[ChainStage],
+    sink: Any | None,
+    progress: Any | None,
+    split: int,
+    queue_size: int = 16,
+) -> None:
+    """:func:`_run_chain` on two threads: ``stages[:split]`` (with the source: reading, decoding, the RAD cube)
+    feed ``stages[split:]`` (detection, matching, solving) through a bounded queue.
+
+    The heavy work of both halves (torch, OpenCV, numpy) runs outside the GIL, so the halves overlap on a
+    multi-core CPU.  Messages reach the second half in exactly the order :func:`_run_chain` gives them, so the
+    results are the same.  An error on either side stops both and is raised here; so is Ctrl-C.
+    """
+    import queue
+    import threading
+
+    q: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
+    stop = threading.Event()
+    head, tail = stages[:split], stages[split:]
+
+    def put(item: Any) -> None:
+        while not stop.is_set():
+            try:
+                q.put(item, timeout=0.1)
+                return
+            except queue.Full:
+                continue
+
+    def produce() -> None:
+        try:
+            batch: list[MemMessage] = []
+
+            def collect(m: MemMessage) -> None:
+                batch.append(m)
+
+            for m in source:
+                if stop.is_set():
+                    return
+                _push_from(0, [m], head, collect)
+                if progress is not None and m.topic == Topic.RADAR_ADC:
+                    progress.advance()
+                if batch:
+                    put(list(batch))
+                    batch.clear()
+            for level, st in enumerate(head):
+                _push_from(level + 1, _mem(st.processor.finish()), head, collect)
+            if batch:
+                put(list(batch))
+            put(_END)
+        except BaseException as err:  # handed to the consumer, which raises it
+            put(_Failed(err))
+
+    keep = _keeper(sink)
+    worker = threading.Thread(target=produce, name="radlog-calibrate-front", daemon=True)
+    worker.start()
+    try:
+        while True:
+            try:
+                item = q.get(timeout=0.5)
+            except queue.Empty:
+                if not worker.is_alive():
+                    raise CalibrationError("the reading thread of calibrate stopped without a result") from None
+                continue
+            if item is _END:
+                break
+            if isinstance(item, _Failed):
+                raise item.error
+            for m in item:
+                _push_from(0, [m], tail, keep)
+        for level, st in enumerate(tail):
+            _push_from(level + 1, _mem(st.processor.finish()), tail, keep)
+    finally:
+        stop.set()
+        worker.join(timeout=5.0)
+
+
+def _push_from(level: int, msgs: Iterable[MemMessage], stages: list[ChainStage], sink: Any | None) -> None:
+    """Push ``msgs`` into ``stages[level:]``; what leaves the last stage goes to ``sink(message)``."""
+    for m in msgs:
+        if level == len(stages):
+            if sink is not None:
+                sink(m)
+            continue
+        st = stages[level]
+        _push_from(level + 1, [m], stages, sink)
+        if m.topic in st.consumes:
+            _push_from(level + 1, _mem(st.processor.on_message(m)), stages, sink)
 
 
 def _mem(outs: Iterable[OutMessage]) -> list[MemMessage]:
@@ -274,14 +376,21 @@ def run_calibrate(
         ChainStage("match", engine, match_stage.SPEC.consumes),
         ChainStage("solve", solver, solve_stage.SPEC.consumes),
     ]
+
+    def run_chain(source: Iterable[MemMessage], chain: list[ChainStage], sink: Any | None, progress: Any) -> None:
+        if config.threads >= 2:
+            _run_chain_pipelined(source, chain, sink, progress, split=1)  # ingest + rad | detect + match + solve
+        else:
+            _run_chain(source, chain, sink, progress)
+
     with Progress(None, "calibrate", unit="frames", quiet=quiet) as progress:
         if output is not None:
             from radlog.logio.writer import open_output
 
             with open_output(output, stage="calibrate", config=config, inputs=[src]) as writer:
-                _run_chain(messages, stages, lambda m: writer.write(m.topic, m.message, m.log_time_ns), progress)
+                run_chain(messages, stages, lambda m: writer.write(m.topic, m.message, m.log_time_ns), progress)
         else:
-            _run_chain(messages, stages, None, progress)
+            run_chain(messages, stages, None, progress)
     if solver.outcome is None:
         raise CalibrationError(f"{src}: no result")
     write_side_outputs(solver.outcome, json_path, ros_yaml)

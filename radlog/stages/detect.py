@@ -42,6 +42,9 @@ CAMERA_DETECTORS: tuple[str, ...] = ("builtin", "builtin:WEIGHTS", "onnx:PATH", 
 #: Field names of the /radar/points clouds this stage writes for detections.
 DETECTION_POINT_FIELDS: tuple[str, ...] = ("x", "y", "z", "velocity", "score")
 
+#: Messages read (decompressed, CRC-checked) ahead of the detectors by a second thread (radlog.logio.stage).
+READ_AHEAD: int = 4
+
 _ENCODING_NAMES = {1: "magnitude_float16", 2: "db_float16", 3: "complex64"}
 _FLOAT32 = 7  # foxglove.PackedElementField.NumericType.FLOAT32
 _LINE_LOOP = 2  # foxglove.PointsAnnotation.Type.LINE_LOOP
@@ -69,6 +72,10 @@ class DetectStageConfig:
     """3D-CNN radar features (embedding radar-3dcnn-v1 and class of every cube detection, yolo and cfar alike):
     auto: the shipped weights, on cubes of the shape they were trained on (other cubes keep the detector's own
     embedding); none: keep the detector's own embedding; a PATH: those weights, on every cube."""
+    threads: int = 1
+    """torch CPU threads of the stage's networks (radar and camera alike; set when the stage starts).  Its
+    networks are small: one thread is as fast as two on an idle 2-core CPU and several times faster on a
+    busy one (OpenMP workers wait for descheduled peers)."""
     yolo_threshold: float = 0.3
     """yolo: objectness x class probability a box needs to be reported."""
     camera_detector: str = "builtin"
@@ -94,6 +101,8 @@ class DetectStageConfig:
             raise ConfigError(
                 f"unknown radar detector '{self.radar_detector}' (available: {', '.join(RADAR_DETECTORS)})"
             )
+        if self.threads < 1:
+            raise ConfigError(f"threads must be >= 1, got {self.threads}")
         if not 0.0 < self.yolo_threshold < 1.0:
             raise ConfigError(f"yolo threshold must be within (0, 1), got {self.yolo_threshold}")
         cam = self.camera_detector
@@ -301,6 +310,13 @@ class DetectStage:
         self._features: Any = None
         self._features_strict = config.radar_features not in ("auto", "none")
         self._features_note = False
+        radar_nets = config.radar_detector == "yolo" or (
+            config.radar_detector != "none" and config.radar_features != "none"
+        )
+        if radar_nets or config.camera_detector != "none":
+            from radlog.radar.dsp import import_torch
+
+            import_torch().set_num_threads(config.threads)
         self._load_radar_models()
         path = config.import_path
         if path is not None:
@@ -349,12 +365,22 @@ class DetectStage:
         range_m = np.asarray(msg.range_m)
         azimuth_sin = np.asarray(msg.azimuth_sin)
         velocity_mps = np.asarray(msg.velocity_mps)
+        pools: dict[int, Any] = {}
+
+        def pooled(group: int) -> Any:
+            """The cube's power max-pooled over runs of ``group`` Doppler bins, computed once for both models."""
+            if group not in pools:
+                from radlog.models.radar_features import doppler_pooled
+
+                pools[group] = doppler_pooled(power, group)
+            return pools[group]
+
         if self._yolo is not None:
             from radlog.models.radar_yolo import DETECTOR_NAME, boxes_to_objects
 
             geo = self._yolo.geo
             geo.check_cube(power.shape, f"{self.source}: {Topic.RADAR_RAD} frame {msg.frame_index}")
-            boxes = self._yolo.predict([power])[0]
+            boxes = self._yolo.predict([power], [pooled(power.shape[2] // geo.doppler_groups)])[0]
             objects = boxes_to_objects(boxes, power, elevation, range_m, azimuth_sin, velocity_mps, geo)
             name, emb_name = DETECTOR_NAME, "none"
         else:
@@ -365,7 +391,9 @@ class DetectStage:
 
             self._features = RadarFeatureExtractor.load(default_features_path())  # on the first fitting cube
         if self._features is not None and (self._features_strict or self._features_fit(power.shape)):
-            objects, emb_name = self._with_features(objects, power, range_m, azimuth_sin), self._features_name()
+            pool = pools.get(max(power.shape[2] // self._features.geo.crop_size, 1))  # when the detector made it
+            objects = self._with_features(objects, power, range_m, azimuth_sin, pool)
+            emb_name = self._features_name()
         return objects, name, emb_name
 
     def _features_fit(self, shape: tuple[int, ...]) -> bool:
@@ -392,9 +420,17 @@ class DetectStage:
         return EMBEDDING_NAME
 
     def _with_features(
-        self, objects: RadarObjects, power: Any, range_m: npt.NDArray[Any], azimuth_sin: npt.NDArray[Any]
+        self,
+        objects: RadarObjects,
+        power: Any,
+        range_m: npt.NDArray[Any],
+        azimuth_sin: npt.NDArray[Any],
+        pooled: Any = None,
     ) -> RadarObjects:
-        """The objects with the 3D-CNN embedding and class of their RAD box (a one-cell box where none)."""
+        """The objects with the 3D-CNN embedding and class of their RAD box (a one-cell box where none).
+
+        ``pooled``: the cube's Doppler-pooled power for the crops (:func:`radlog.models.radar_features.doppler_pooled`).
+        """
         from radlog.models.radar_dataset import CLASSES
 
         bins = objects.bins[:, :4].copy()
@@ -406,7 +442,7 @@ class DetectStage:
             u = objects.xyz_m[:, 0] / np.maximum(objects.range_m, 1e-9)
             a = np.clip(np.round((u - azimuth_sin[0]) / du), 0, len(azimuth_sin) - 1)
             bins[none] = np.stack([r, r, a, a], axis=1)[none].astype(np.int64)
-        emb, prob = self._features.features(power, bins, range_m, azimuth_sin)
+        emb, prob = self._features.features(power, bins, range_m, azimuth_sin, pooled)
         names = tuple(CLASSES[int(k)] for k in np.argmax(prob, axis=1)) if len(prob) else ()
         return objects._replace(embedding=emb, class_name=names)
 
@@ -579,6 +615,7 @@ def run_detect(
         quiet=quiet,
         extra_inputs=extra,
         compression=config.compression,
+        read_ahead=READ_AHEAD,
     )
     return stage
 

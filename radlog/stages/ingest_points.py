@@ -77,7 +77,7 @@ def _frame_ids(d: Path) -> list[str]:
     if not ids:
         raise InputError(f"{d / 'radar'}: no .bin point files")
     for i in ids:
-        if not i.isdigit():
+        if not (i.isascii() and i.isdigit()):
             raise InputError(f"{d / 'radar' / (i + '.bin')}: frame id '{i}' is not a number")
     return ids
 
@@ -124,6 +124,11 @@ def run_ingest_points(config: PointIngestConfig, output: str, *, quiet: bool | N
     ):
         for fid in ids:
             t_ns = config.start_time_ns + round(int(fid) * period_ns)
+            if not 0 <= t_ns < 2**63:
+                raise InputError(
+                    f"{d / 'radar' / (fid + '.bin')}: frame id {fid} puts the frame at {t_ns} ns, outside the "
+                    "log's time range (0 .. 2**63 ns)"
+                )
             calib_path = d / "calib" / f"{fid}.txt"
             image_path = _image_path(d, fid)
             image = None

@@ -17,9 +17,13 @@ Per radar frame (no extrinsic needed):
    those matches) multiplies it.
 4. **Assignment** (Hungarian with ``--threshold``) and **votes** over ``--window`` frames
    (:class:`~radlog.calib.matching.MatchVoter`): only pairs that hold the majority of both tracks' votes
-   become correspondences.
-5. **The point pair** (:func:`~radlog.calib.matching.correspondence_points`): the radar point pushed to the
-   object's centre along the line of sight by half the class-typical depth, and the box centre.
+   become correspondences.  A frame is decided once ``--lookahead`` later frames have voted too (a fixed delay
+   of that many frames), so a track's first frames count as soon as the track is confirmed, and a box that
+   switches objects just after a frame does not confirm it.
+5. **The point pair** (:class:`~radlog.calib.point_model.PointModel`, ``--point-model``): the radar point and
+   the box centre both moved to the object's 3D centre by the class's offsets (fitted on simulated training
+   logs: ``radlog train point-model``), with the pair's 1σ (the ``sigma_*`` fields) from the class's spread, so
+   that the solver weights a car's loosely placed point less than a person's.
 
 When ground-truth labels are found (``--labels``, or ``labels.jsonl`` in the input log's folder) the stage
 scores its matches against them (precision and recall on stderr) — scoring only; nothing of the labels
@@ -51,7 +55,6 @@ from radlog.calib.matching import (
     bearing_gate,
     box_bearing_rad,
     box_iou,
-    correspondence_points,
 )
 from radlog.errors import ConfigError, InputError, LogFormatError
 from radlog.logio.records import LogMessage
@@ -77,6 +80,10 @@ class MatchStageConfig:
     """Assignment, tracking, vote and bearing-cue options."""
     weights: str | None = None
     """Discriminator weights (None: the shipped ``radlog/models/weights/discriminator.pt``)."""
+    point_model: str | None = None
+    """Point-pair model JSON (None: the shipped radlog/models/weights/point_model.json; ``prior``: the unfitted
+    prior): where each class's radar point and box centre lie from the object's centre, and how far they scatter
+    (:mod:`radlog.calib.point_model`)."""
     time_offset_s: float = 0.0
     """Prior camera-clock minus radar-clock offset (s) used to pair frames in time."""
     max_pair_gap_s: float | None = None
@@ -174,6 +181,19 @@ def decode_image_detections(msg: Any, log_time_ns: int) -> tuple[int, FloatArray
 FrameHook = Callable[[RadarFrame, ImageFrame, FloatArray], None]
 
 
+class _Assigned(NamedTuple):
+    """One radar frame's assignments, waiting for the votes of the frames after it."""
+
+    frame: RadarFrame
+    image: ImageFrame
+    rows: npt.NDArray[np.int64]
+    cols: npt.NDArray[np.int64]
+    prob: FloatArray
+    target_ns: int
+    camera_tracks: npt.NDArray[np.int64]
+    xy_m: FloatArray
+
+
 class MatchEngine:
     """The :class:`~radlog.logio.stage.StageProcessor` of ``radlog match`` (usable in memory by ``calibrate``).
 
@@ -193,6 +213,9 @@ class MatchEngine:
         self.source = source
         self.model = discriminator
         self.hook = hook
+        from radlog.calib.point_model import load_point_model
+
+        self.point_model = load_point_model(config.point_model)
         mc = config.match
         self.radar_tracker = RadarTracker(mc.radar_gate_m, mc.radar_max_missed)
         self.box_tracker = BoxTracker(mc.box_min_iou, mc.box_max_missed)
@@ -201,6 +224,7 @@ class MatchEngine:
         self.intrinsics: Any = None
         self.frame_period_s: float | None = None
         self._pending: deque[RadarFrame] = deque()
+        self._undecided: deque[_Assigned | None] = deque()
         self._images: deque[ImageFrame] = deque()
         self._last_image_ns: int | None = None
         self._checked = False
@@ -241,8 +265,13 @@ class MatchEngine:
         return self._drain(final=False)
 
     def finish(self) -> Iterable[OutMessage]:
-        """Pair and match the radar frames still waiting for images."""
-        return self._drain(final=True)
+        """Pair and match the radar frames still waiting for images, and decide the frames still undecided."""
+        outs = self._drain(final=True)
+        while self._undecided:
+            out = self._decide(self._undecided.popleft())
+            if out is not None:
+                outs.append(out)
+        return outs
 
     # --- internals
     def _gap_ns(self) -> int:
@@ -263,12 +292,57 @@ class MatchEngine:
             self._pending.popleft()
             best = min(self._images, key=lambda im: abs(im.t_ns - target), default=None)
             if best is None or abs(best.t_ns - target) > gap:
-                self.voter.add(np.zeros(0, np.int64), np.zeros((0, 2)), frame.t_ns * 1e-9)
+                outs.extend(self._vote(None, frame.t_ns))
                 continue
-            out = self._match(frame, best, target)
+            outs.extend(self._match(frame, best, target))
+        return outs
+
+    def _vote(self, entry: _Assigned | None, t_ns: int) -> list[OutMessage]:
+        """Add one radar frame's assignments (None: none) to the votes; decide the frames that now have
+        ``lookahead_frames`` later frames voted (the votes of a decision come from both sides of it)."""
+        if entry is None:
+            self.voter.add(np.zeros(0, np.int64), np.zeros((0, 2)), t_ns * 1e-9)
+        else:
+            self.voter.add(entry.camera_tracks, entry.xy_m, entry.frame.t_ns * 1e-9)
+        self._undecided.append(entry)
+        outs: list[OutMessage] = []
+        while len(self._undecided) > self.config.match.lookahead:
+            out = self._decide(self._undecided.popleft())
             if out is not None:
                 outs.append(out)
         return outs
+
+    def _cut_by_border(self, boxes_px: FloatArray) -> npt.NDArray[np.bool_]:
+        """``[K]`` boxes ``[K, 4]`` within ``border_margin_px`` of the image border (cut by it)."""
+        margin = self.config.match.border_margin_px
+        width, height = getattr(self.intrinsics, "width", 0), getattr(self.intrinsics, "height", 0)
+        if margin < 0 or not width or not height:
+            return np.zeros(boxes_px.shape[0], dtype=bool)
+        b = boxes_px.reshape(-1, 4)
+        return (
+            (b[:, 0] <= margin)
+            | (b[:, 1] <= margin)
+            | (b[:, 2] >= width - 1 - margin)
+            | (b[:, 3] >= height - 1 - margin)
+        )
+
+    def _decide(self, entry: _Assigned | None) -> OutMessage | None:
+        """The /calib/pairs message of a frame's assignments that the window's votes confirm (None: none)."""
+        if entry is None:
+            return None
+        ok = self.voter.confirmed(entry.camera_tracks, entry.xy_m, entry.frame.t_ns * 1e-9)
+        ok &= ~self._cut_by_border(entry.image.boxes_px[entry.cols])
+        rows, cols = entry.rows[ok], entry.cols[ok]
+        if rows.size == 0:
+            return None
+        frame, image = entry.frame, entry.image
+        if self.keep_emitted:
+            self.emitted.append((frame, image, rows, cols))
+        return OutMessage(
+            Topic.CALIB_PAIRS,
+            self._pairs_message(frame, image, rows, cols, entry.prob, entry.target_ns),
+            frame.log_time_ns,
+        )
 
     def _check_embeddings(self, frame: RadarFrame, image: ImageFrame) -> None:
         if self._checked or self.model is None or frame.embedding.shape[0] == 0 or image.embedding.shape[0] == 0:
@@ -278,7 +352,7 @@ class MatchEngine:
         )
         self._checked = True
 
-    def _match(self, frame: RadarFrame, image: ImageFrame, target_ns: int) -> OutMessage | None:
+    def _match(self, frame: RadarFrame, image: ImageFrame, target_ns: int) -> list[OutMessage]:
         from radlog.models.discriminator import ImageSide, RadarSide, pair_features
 
         if self.intrinsics is None:
@@ -286,8 +360,7 @@ class MatchEngine:
         self.paired_frames += 1
         n, m = frame.xyz_m.shape[0], image.boxes_px.shape[0]
         if n == 0 or m == 0:
-            self.voter.add(np.zeros(0, np.int64), np.zeros((0, 2)), frame.t_ns * 1e-9)
-            return None
+            return self._vote(None, frame.t_ns)
         self._check_embeddings(frame, image)
         k = self.intrinsics.K
         fx, fy, cx = float(k[0][0]), float(k[1][1]), float(k[0][2])
@@ -299,24 +372,15 @@ class MatchEngine:
         if self.hook is not None:
             self.hook(frame, image, feats)
         if self.model is None:
-            return None
+            return []
         mc = self.config.match
         prob = self.model.probability(feats)
         bearing = box_bearing_rad(image.boxes_px, fx, cx)
         self.bearing.add(frame.azimuth_rad[:, None] - bearing[None, :], prob)
         prob = prob * bearing_gate(frame.azimuth_rad, bearing, self.bearing.offset_rad, mc.bearing_sigma_rad)
         rows, cols = assign(prob, mc.threshold)
-        ct, xy, t_s = image.tracks.track_id[cols], frame.xyz_m[rows, :2], frame.t_ns * 1e-9
-        self.voter.add(ct, xy, t_s)
-        ok = self.voter.confirmed(ct, xy, t_s)
-        rows, cols = rows[ok], cols[ok]
-        if rows.size == 0:
-            return None
-        if self.keep_emitted:
-            self.emitted.append((frame, image, rows, cols))
-        return OutMessage(
-            Topic.CALIB_PAIRS, self._pairs_message(frame, image, rows, cols, prob, target_ns), frame.log_time_ns
-        )
+        entry = _Assigned(frame, image, rows, cols, prob, target_ns, image.tracks.track_id[cols], frame.xyz_m[rows, :2])
+        return self._vote(entry, frame.t_ns)
 
     def _pairs_message(
         self,
@@ -331,7 +395,8 @@ class MatchEngine:
         from radlog.logio.timeconv import ns_to_timestamp
 
         classes = [image.class_name[c] for c in cols]
-        pts, uv = correspondence_points(frame.xyz_m[rows], image.boxes_px[cols], classes)
+        pp = self.point_model.apply(frame.xyz_m[rows], image.boxes_px[cols], classes)
+        pts, uv = pp.points_radar_m, pp.uv_px
         tr = image.tracks
         dt_s = (target_ns - image.t_ns) * 1e-9
         uv = uv + dt_s * np.column_stack([tr.u_rate_px_per_s[cols], tr.v_rate_px_per_s[cols]])
@@ -356,6 +421,12 @@ class MatchEngine:
             p.radial_velocity_mps = float(frame.radial_velocity_mps[r])
             p.u_rate_px_per_s = float(tr.u_rate_px_per_s[c])
             p.v_rate_px_per_s = float(tr.v_rate_px_per_s[c])
+            p.sigma_range_m = float(pp.sigma_range_m[k])
+            p.sigma_azimuth_rad = float(pp.sigma_azimuth_rad[k])
+            if not math.isnan(pts[k, 2]):
+                p.sigma_elevation_rad = float(pp.sigma_elevation_rad[k])
+            p.sigma_u_px = float(pp.sigma_u_px[k])
+            p.sigma_v_px = float(pp.sigma_v_px[k])
         self.pairs_out += len(msg.pairs)
         self.messages.append(msg)
         return msg
@@ -539,8 +610,10 @@ def run_match(
 
     lab = find_labels(input, labels)
     engine, scorer = make_engine(config, input if input != "-" else "<stdin>", lab)
-    if table is not None and not Path(table).resolve().parent.is_dir():
-        raise InputError(f"{table}: cannot write the pairs table: its directory does not exist")
+    if table is not None:
+        from radlog.fsutil import check_writable
+
+        check_writable(table, "pairs table")  # before the run: a missing or unwritable folder
     run_stage(
         SPEC,
         engine,

@@ -113,13 +113,13 @@ class RadStage:
             self._proc = RadProcessor(cfg, self.config.params)
         except ConfigError as err:
             raise ConfigError(f"{self.source}: {err}") from err
-        self._buf = np.empty((self.config.batch_frames, *cfg.adc_frame_shape, 2), dtype=np.int16)
+        self._buf = None  # allocated at the first frame that has the configured shape, not from the config alone
         self._axes_msg = None
 
     def _add_frame(self, message: LogMessage) -> list[OutMessage]:
         from radlog.radar.adc_message import adc_frame_time_ns, decode_adc_frame_int16
 
-        if self._proc is None or self._buf is None:
+        if self._proc is None:
             raise LogFormatError(f"{self.source}: {Topic.RADAR_ADC} message before any {Topic.RADAR_CONFIG}")
         msg = message.decode()
         try:
@@ -132,6 +132,8 @@ class RadStage:
                 f"{self.source}: {Topic.RADAR_ADC} frame {msg.frame_index} has shape {list(raw.shape[:4])}, "
                 f"but {Topic.RADAR_CONFIG} says {list(expected)}"
             )
+        if self._buf is None:
+            self._buf = np.empty((self.config.batch_frames, *expected, 2), dtype=np.int16)
         slot = len(self._meta)
         if raw.ndim == 5:  # complex: int16 (I, Q) pairs as they are
             self._buf[slot] = raw

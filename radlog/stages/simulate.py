@@ -41,6 +41,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from radlog.errors import InputError, OutputError, RadlogError
+from radlog.fsutil import exchange_paths, remove_stale_temps, temp_path_for
 from radlog.sim.radar_synth import RadarSynthConfig
 from radlog.sim.scenarios import SCENARIOS, ScenarioConfig
 
@@ -252,11 +253,24 @@ def _claimer(next_image: Any, n: int) -> Callable[[], int | None]:
     return claim
 
 
+def _exit_with_parent(parent_pid: int) -> None:
+    """Poll (daemon thread) and end this process when its parent is gone (SIGKILL of ``radlog simulate``)."""
+    while os.getppid() == parent_pid:
+        time.sleep(0.25)
+    os._exit(1)
+
+
 def _radar_child(args: tuple[Any, ...], kwargs: dict[str, Any], results: Any) -> None:
+    import threading
+
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
     try:
         results.put(("ok", _radar_job(*args, **kwargs)))
     except KeyboardInterrupt:
         results.put(("interrupted", None))
+    except OSError as err:  # e.g. a full disk: the parent reports it as radlog's error
+        where = err.filename or args[6]
+        results.put(("error", (type(err).__name__, f"{where}: cannot write: {err.strerror or err}", True)))
     except BaseException as err:
         results.put(("error", (type(err).__name__, str(err), isinstance(err, RadlogError))))
 
@@ -503,10 +517,12 @@ def run_simulate(
             f"or one camera frame ({1e3 / cfg.camera.fps:g} ms)"
         )
 
-    tmp = out.resolve().parent / f".{out.name}.tmp-{os.getpid()}"
-    if tmp.exists():
-        shutil.rmtree(tmp)
-    tmp.mkdir()
+    remove_stale_temps(out.resolve())  # leftovers of a killed run (see radlog.fsutil)
+    tmp = temp_path_for(out.resolve())
+    try:
+        tmp.mkdir()
+    except OSError as err:
+        raise OutputError(f"{out}: cannot write in {tmp.parent}: {err.strerror or err}") from err
     proc = None
     results: Any = None
     try:
@@ -594,14 +610,24 @@ def run_simulate(
         _merge_labels(tmp)
         gt = ground_truth_dict(world, cfg, radar, offset)
         (tmp / "ground_truth.json").write_text(json.dumps(gt, indent=2) + "\n", encoding="utf-8")
-        if out.exists():
-            shutil.rmtree(out)
-        os.replace(tmp, out)
-    except BaseException:
+        if out.exists():  # --force: swap atomically, so that OUT_DIR is never missing nor half removed
+            if exchange_paths(tmp, out):
+                shutil.rmtree(tmp, ignore_errors=True)  # now the old capture
+            else:
+                old_dir = temp_path_for(out.resolve())
+                os.replace(out, old_dir)
+                os.replace(tmp, out)
+                shutil.rmtree(old_dir, ignore_errors=True)
+        else:
+            os.replace(tmp, out)
+    except BaseException as err:
         if proc is not None and proc.is_alive():
             proc.terminate()
             proc.join(5)
         shutil.rmtree(tmp, ignore_errors=True)
+        if isinstance(err, OSError):  # full disk, unwritable folder: one line, exit 2
+            where = err.filename or out
+            raise OutputError(f"{where}: cannot write: {err.strerror or err}") from err
         raise
     if radar_result is None:
         raise RuntimeError("radar synthesis returned no result")

@@ -30,10 +30,10 @@ import numpy as np
 import numpy.typing as npt
 
 from radlog.calib.online import OnlineConfig, PoseEstimate, WindowResult, solve_windows
-from radlog.errors import CalibrationError, InputError, LogFormatError, OutputError
-from radlog.fsutil import atomic_write_text
+from radlog.errors import CalibrationError, InputError, LogFormatError
+from radlog.fsutil import atomic_write_text, check_writable
 from radlog.geometry.extrinsic_io import Extrinsic, from_frame_transform, save_extrinsic, to_frame_transform
-from radlog.geometry.pnp import ExtrinsicSolution, SolverConfig, solve_extrinsic
+from radlog.geometry.pnp import ExtrinsicSolution, PairSigmas, SolverConfig, solve_extrinsic
 from radlog.logio.stage import OutMessage, StageSpec
 from radlog.logio.topics import FrameId, Topic
 
@@ -66,6 +66,9 @@ class SolveStageConfig:
     """Estimate the radar–camera time offset (needs velocity or image-motion columns in the pairs)."""
     min_score: float = 0.0
     """Pairs with a match score below this are left out before solving."""
+    pair_sigmas: bool = True
+    """Weight each pair by its own ``sigma_*`` columns where the table has them (the match stage's point-pair
+    model); False: every pair by the solver's global noise model."""
     compression: str = "zstd"
     """MCAP chunk compression of the output: zstd, lz4 or none."""
 
@@ -132,6 +135,7 @@ def solve_table(
                 "set for every row"
             )
     t_ns, pts, uv = arrays.timestamp_ns[keep], arrays.points_radar[keep], arrays.uv_px[keep]
+    sig = arrays.sigmas[keep] if (config.pair_sigmas and arrays.sigmas is not None) else None
     solver = config.solver
     if solver.sampling == "blocks" and solver.image_size is None:
         solver = replace(solver, image_size=(intrinsics.width, intrinsics.height))
@@ -152,6 +156,7 @@ def solve_table(
             nominal=nominal_est,
             velocities_radar_mps=vr,
             velocities_px_per_s=vp,
+            track_ids=_track_ids(df, keep),
         )
         windows = [w._replace(rows=keep[w.rows]) for w in windows]
         # the final estimate uses the pairs after the latest alarm (those between the estimated change and the
@@ -168,6 +173,7 @@ def solve_table(
             solver,
             velocities_radar_mps=None if vr is None else vr[sel],
             velocities_px_per_s=None if vp is None else vp[sel],
+            sigmas=None if sig is None else PairSigmas(*(sig[sel, i] for i in range(5))),
         )
         rows = keep[sel]
     except CalibrationError:
@@ -178,6 +184,14 @@ def solve_table(
     ext = _extrinsic_for_table(sol, rows, config, windows)
     used_t = arrays.timestamp_ns[rows]
     return SolveOutcome(sol, rows, ext, windows, (int(used_t.min()), int(used_t.max())), df.height)
+
+
+def _track_ids(df: pl.DataFrame, keep: IntArray) -> IntArray | None:
+    """The camera track of each kept row (``camera_object_id``; -1 where null), or None without the column."""
+    if "camera_object_id" not in df.columns:
+        return None
+    ids = df["camera_object_id"].fill_null(-1).to_numpy().astype(np.int64)
+    return np.asarray(ids[keep], dtype=np.int64)
 
 
 def _extrinsic_for_table(
@@ -399,9 +413,7 @@ def ros_static_transform_yaml(ext: Extrinsic, *, node_name: str = "radar_to_came
 def _check_output_dir(path: str | None, what: str) -> None:
     if path is None or path == "-":
         return
-    parent = Path(path).resolve().parent
-    if not parent.is_dir():
-        raise OutputError(f"{path}: cannot write the {what}: directory {parent} does not exist")
+    check_writable(path, what)  # missing or unwritable folder: fail before the run, not after it
 
 
 def write_side_outputs(outcome: SolveOutcome, json_path: str | None, ros_yaml: str | None) -> None:

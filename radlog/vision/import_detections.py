@@ -192,8 +192,9 @@ def load_imported_detections(path: str | os.PathLike[str]) -> ImportedDetections
             df = pl.read_parquet(p)
         else:
             raise InputError(f"{p}: unknown detections file type '{suffix}' (use .csv, .parquet or .mcap)")
-    except (pl.exceptions.PolarsError, OSError) as err:
-        raise InputError(f"{p}: cannot read the detections: {' '.join(str(err).split())}") from err
+    except (pl.exceptions.PolarsError, pl.exceptions.PanicException, OSError, UnicodeDecodeError) as err:
+        # polars may panic (a BaseException) on a damaged parquet file
+        raise InputError(f"{p}: cannot read the detections: {' '.join(str(err).split())[:200]}") from err
     return _from_table(df, p)
 
 

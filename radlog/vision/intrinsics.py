@@ -265,6 +265,8 @@ def _read_ros_yaml(text: str, p: Path) -> dict[str, Any]:
         mark = getattr(err, "problem_mark", None)
         where = f" (line {mark.line + 1})" if mark is not None else ""
         raise InputError(f"{p}: not valid YAML{where}") from err
+    except (ValueError, OverflowError, RecursionError) as err:  # e.g. a date like 2001-02-30, absurd nesting
+        raise InputError(f"{p}: not valid YAML ({type(err).__name__}: {err})") from err
     if not isinstance(data, dict):
         raise InputError(f"{p}: not a camera_info YAML mapping (top level is {type(data).__name__})")
     return data
@@ -285,6 +287,13 @@ def _read_opencv(p: Path) -> dict[str, Any]:
             raise InputError(f"{p}: OpenCV FileStorage cannot open the file")
         root = fs.root()
         return {key: _node_value(root.getNode(key)) for key in root.keys()}
+    except cv2.error as err:  # e.g. an !!opencv-matrix whose rows x cols disagree with its data
+        detail = str(err).strip().splitlines()[-1] if str(err).strip() else "cv2.error"
+        raise InputError(f"{p}: not a valid OpenCV FileStorage file: {detail}") from err
+    except RecursionError as err:
+        raise InputError(f"{p}: not a valid OpenCV FileStorage file: nested too deeply") from err
+    except ValueError as err:  # a matrix node that does not add up (see _matrix_value)
+        raise InputError(f"{p}: not a valid OpenCV FileStorage file: {err}") from err
     finally:
         fs.release()
 
@@ -297,13 +306,44 @@ def _node_value(node: Any) -> Any:
     if node.isString():
         return node.string()
     if node.isMap():
-        mat = node.mat()
-        if mat is not None:
-            return np.asarray(mat, dtype=np.float64)
-        return {k: _node_value(node.getNode(k)) for k in node.keys()}
+        keys = node.keys()
+        if {"rows", "cols", "dt", "data"} <= set(keys):
+            return _matrix_value(node)
+        return {k: _node_value(node.getNode(k)) for k in keys}
     if node.isSeq():
         return [_node_value(node.at(i)) for i in range(node.size())]
     return None
+
+
+def _matrix_value(node: Any) -> FloatArray:
+    """An ``!!opencv-matrix`` node (rows, cols, dt, data) -> float array ``[rows, cols]`` (``[rows, cols, ch]``).
+
+    Read element by element, never with ``FileNode.mat()``: OpenCV 5.1 writes all of ``data`` into a matrix of
+    ``rows x cols`` before checking the count, a heap overflow (and a later abort) on a damaged file.
+
+    Raises:
+        ValueError: rows/cols not non-negative integers, an unknown dt, a non-numeric entry, or a count that
+            disagrees with rows x cols x channels.
+    """
+    import re
+
+    rows_node, cols_node, data_node = node.getNode("rows"), node.getNode("cols"), node.getNode("data")
+    if not (rows_node.isInt() and cols_node.isInt()):
+        raise ValueError("matrix rows/cols are not integers")
+    rows, cols = int(rows_node.real()), int(cols_node.real())
+    dt = node.getNode("dt").string() if node.getNode("dt").isString() else ""
+    m = re.fullmatch(r"([1-9][0-9]*)?([ucwsifdh])", dt.strip())
+    if m is None:
+        raise ValueError(f"matrix dt {dt!r} is not an OpenCV element type")
+    channels = int(m.group(1) or 1)
+    n = data_node.size() if data_node.isSeq() else (1 if data_node.isInt() or data_node.isReal() else 0)
+    if rows < 0 or cols < 0 or rows * cols * channels != n:
+        raise ValueError(f"matrix declares {rows}x{cols}x{channels} but has {n} values")
+    items = [data_node.at(i) for i in range(n)] if data_node.isSeq() else [data_node]
+    if not all(item.isInt() or item.isReal() for item in items):
+        raise ValueError("matrix data has a non-numeric entry")
+    values = np.array([item.real() for item in items], dtype=np.float64)
+    return values.reshape((rows, cols) if channels == 1 else (rows, cols, channels))
 
 
 _SIZE_KEYS_W = ("image_width", "width", "imageWidth")
@@ -334,7 +374,7 @@ def _size(data: dict[str, Any], p: Path) -> tuple[int, int]:
     for name, v in (("image_width", w), ("image_height", h)):
         if isinstance(v, bool) or not isinstance(v, (int, float, np.integer, np.floating)):
             raise InputError(f"{p}: {name} is not a number: {v!r}")
-        if float(v) != int(v) or int(v) <= 0:
+        if not math.isfinite(float(v)) or float(v) != int(v) or int(v) <= 0:
             raise InputError(f"{p}: {name} must be a positive integer, got {v!r}")
         out.append(int(v))
     return out[0], out[1]
@@ -363,7 +403,10 @@ def _ros_matrix(value: Any, name: str, p: Path, *, rows: int | None, cols: int |
         for item in flat:
             if isinstance(item, bool) or not isinstance(item, (int, float)):
                 raise InputError(f"{p}: {name} has a non-numeric entry {item!r}")
-        arr = np.asarray(flat, dtype=np.float64)
+        try:
+            arr = np.asarray(flat, dtype=np.float64)
+        except OverflowError as err:  # an integer beyond float range
+            raise InputError(f"{p}: {name} has a value too large for a number") from err
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{p}: {name} has non-finite entries")
     for what, declared in (("rows", declared_rows), ("cols", declared_cols)):

@@ -1,4 +1,11 @@
-"""Windowed solving and the decalibration change-point test."""
+"""Windowed solving and the decalibration change-point test.
+
+Besides independent Gaussian series, the test is run on pair streams built like the real chain's pairs: a few
+objects in view at a time, each with its own slowly drifting pixel bias (the box centre is not the radar's
+scattering centre, and the same object is tracked over many frames, so its errors are correlated), and bursts
+of mismatches.  On such streams the plain χ² CUSUM (model covariance, no clipping) raises false alarms — the
+failure seen on real logs — and the defaults do not.
+"""
 
 from __future__ import annotations
 
@@ -6,14 +13,18 @@ import importlib.util
 import math
 import sys
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
+import numpy.typing as npt
 import pytest
 
 from radlog.calib.online import (
     ChangeDetector,
     OnlineConfig,
     PoseEstimate,
+    detect_changes,
+    fit_rotation,
     normalised_deviation_sq,
     pose_deviation,
     solve_windows,
@@ -23,8 +34,12 @@ from radlog.calib.pairs_table import pairs_arrays, validate_pairs
 from radlog.errors import CalibrationError, InputError
 from radlog.geometry.metrics import rotation_error_deg
 from radlog.geometry.pnp import SolverConfig
-from radlog.geometry.radar_noise import RadarNoiseModel
+from radlog.geometry.projection import project_camera_points
+from radlog.geometry.radar_noise import RadarNoiseModel, perturb_spherical
 from radlog.geometry.se3 import rotvec_to_matrix
+from radlog.geometry.synthetic import R_CAMERA_RADAR_NOMINAL, default_camera
+
+FloatArray = npt.NDArray[np.float64]
 
 
 def _synth():  # type: ignore[no-untyped-def]
@@ -43,17 +58,18 @@ SIGMA_T = 0.01
 COV = np.diag([SIGMA_ROT**2] * 3 + [SIGMA_T**2] * 3)
 R0 = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 T0 = np.array([0.05, -0.1, 0.02])
+BLOCK_NS = 2_500_000_000
 
 
 def _series(rng: np.random.Generator, n: int, jump_at: int | None, jump_deg: float) -> list[PoseEstimate]:
-    """Independent block estimates every 5 s (disjoint detection blocks); the rotation jumps at block ``jump_at``."""
+    """Independent block estimates every 2.5 s; the rotation jumps about camera x at block ``jump_at``."""
     out = []
     for k in range(n):
         err = rng.normal(size=6) * np.sqrt(np.diag(COV))
         r = rotvec_to_matrix(err[:3]) @ R0
         if jump_at is not None and k >= jump_at:
             r = rotvec_to_matrix([math.radians(jump_deg), 0.0, 0.0]) @ r
-        out.append(PoseEstimate(k * 5_000_000_000, r, T0 + err[3:], COV))
+        out.append(PoseEstimate((k + 1) * BLOCK_NS, r, T0 + err[3:], COV))
     return out
 
 
@@ -71,35 +87,74 @@ def test_window_bounds_cover_the_span() -> None:
     assert window_bounds(np.array([], dtype=np.int64), 1.0, 1.0) == []
 
 
-def test_no_false_alarm_in_ten_stable_minutes() -> None:
+POSE_CFG = OnlineConfig(test="pose", cusum_drift=12.0, cusum_threshold=24.0, cusum_cap=14.0)  # χ²₆: twice the 3-DOF
+
+
+@pytest.mark.parametrize("cfg", [OnlineConfig(), POSE_CFG], ids=["rotation", "pose"])
+def test_no_false_alarm_in_ten_stable_minutes_of_gaussian_blocks(cfg: OnlineConfig) -> None:
     for seed in range(5):
-        det = ChangeDetector(OnlineConfig())
-        statuses = [det.update(e) for e in _series(np.random.default_rng(seed), 120, None, 0.0)]
+        det = ChangeDetector(cfg)
+        statuses = [det.update(e) for e in _series(np.random.default_rng(seed), 240, None, 0.0)]
         assert not any(s.alarm for s in statuses), seed
         assert not statuses[-1].decalibrated
+        assert 0.9 <= statuses[-1].scale < 1.5  # the model is right here: ĉ stays near 1
 
 
-def test_half_degree_jump_is_detected_within_ten_seconds() -> None:
+def test_half_degree_jump_of_gaussian_blocks_is_detected_within_ten_seconds() -> None:
     for seed in range(5):
         det = ChangeDetector(OnlineConfig())
         series = _series(np.random.default_rng(100 + seed), 40, jump_at=20, jump_deg=0.5)
         statuses = [det.update(e) for e in series]
         first = next(k for k, s in enumerate(statuses) if s.alarm)
-        assert 20 <= first <= 21, (seed, first)  # the first or second block after the jump: within 10 s
+        # the cap asks for two blocks in a row: the second or third block after the jump (≤ 7.5 s)
+        assert 21 <= first <= 22, (seed, first)
         change_ns = statuses[first].change_time_ns
-        assert change_ns is not None and 0 < 20 * 5e9 - change_ns <= 10e9
+        assert change_ns is not None and 0 <= series[20].t_ns - change_ns <= BLOCK_NS
         assert all(s.decalibrated for s in statuses[first:])
 
 
+def test_one_wild_block_cannot_raise_an_alarm() -> None:
+    series = _series(np.random.default_rng(3), 30, None, 0.0)
+    wild = series[15]
+    series[15] = wild._replace(R_camera_radar=rotvec_to_matrix([0.0, math.radians(20.0), 0.0]) @ wild.R_camera_radar)
+    statuses = [ChangeDetector(OnlineConfig()).update(e) for e in series]
+    det = ChangeDetector(OnlineConfig())
+    statuses = [det.update(e) for e in series]
+    assert statuses[15].d2 > 1000 and not any(s.alarm for s in statuses)
+    uncapped = ChangeDetector(OnlineConfig(cusum_cap=None))
+    assert any(uncapped.update(e).alarm for e in series)
+
+
+def test_self_normalisation_absorbs_an_optimistic_covariance() -> None:
+    """Block errors 3× the stated σ: with ĉ the test stays quiet and still finds a jump of 5 true σ."""
+    rng = np.random.default_rng(11)
+    series = []
+    for k in range(160):
+        err = rng.normal(size=6) * 3.0 * np.sqrt(np.diag(COV))
+        r = rotvec_to_matrix(err[:3]) @ R0
+        if k >= 140:
+            r = rotvec_to_matrix([5 * 3.0 * SIGMA_ROT, 0.0, 0.0]) @ r
+        series.append(PoseEstimate((k + 1) * BLOCK_NS, r, T0 + err[3:], COV))
+    det = ChangeDetector(OnlineConfig())
+    statuses = [det.update(e) for e in series]
+    alarms = [k for k, s in enumerate(statuses) if s.alarm]
+    assert alarms and alarms[0] in (141, 142, 143), alarms
+    assert 6.0 < statuses[139].scale < 12.0  # ≈ 3² = 9
+    plain = ChangeDetector(OnlineConfig(self_normalise=False))
+    assert any(plain.update(e).alarm for e in series[:140])
+
+
 def test_nominal_reference_flags_an_offset_mount_and_not_a_good_one() -> None:
-    series = _series(np.random.default_rng(7), 12, None, 0.0)
+    series = _series(np.random.default_rng(7), 24, None, 0.0)
     good = ChangeDetector(OnlineConfig(reference="nominal"), PoseEstimate(0, R0, T0, np.zeros((6, 6))))
     assert not any(good.update(e).alarm for e in series)
     r_off = rotvec_to_matrix([0.0, math.radians(0.5), 0.0]) @ R0
     bad = ChangeDetector(OnlineConfig(reference="nominal"), PoseEstimate(0, r_off, T0, np.zeros((6, 6))))
     statuses = [bad.update(e) for e in series]
-    assert statuses[0].alarm and not any(s.alarm for s in statuses[1:])  # one alarm per excursion
-    assert all(s.decalibrated for s in statuses)
+    k = OnlineConfig().reference_blocks - 1  # the first blocks set ĉ, then are tested in turn
+    assert not any(s.alarm for s in statuses[:k])
+    assert statuses[k].alarm and not any(s.alarm for s in statuses[k + 1 :])  # one alarm per excursion
+    assert all(s.decalibrated for s in statuses[k:])
     with pytest.raises(InputError, match="nominal"):
         ChangeDetector(OnlineConfig(reference="nominal"))
 
@@ -109,6 +164,136 @@ def test_online_config_rejects_bad_values() -> None:
         OnlineConfig(window_s=0.0)
     with pytest.raises(InputError, match="--reference"):
         OnlineConfig(reference="median")  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="--online-test"):
+        OnlineConfig(test="translation")  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="cap"):
+        OnlineConfig(cusum_cap=0.0)
+    with pytest.raises(InputError, match="reference_blocks"):
+        OnlineConfig(reference_blocks=1)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# pair streams like the real chain's
+
+
+class TrackStream(NamedTuple):
+    t_ns: npt.NDArray[np.int64]
+    points_radar: FloatArray
+    uv_px: FloatArray
+    R_camera_radar: FloatArray
+    t_camera_radar_m: FloatArray
+    jump_ns: int | None
+    track_ids: npt.NDArray[np.int64]
+
+
+RADAR_NOISE = RadarNoiseModel(0.05, math.radians(0.5), math.radians(3.0))
+TRACK_SOLVER = SolverConfig(
+    sampling="all", radar_noise=RADAR_NOISE, pixel_sigma_px=4.0, ransac_min_iterations=50, ransac_max_iterations=300
+)
+
+
+def _track_stream(
+    seed: int,
+    *,
+    duration_s: float,
+    jump_at_s: float | None = None,
+    jump_deg: tuple[float, float, float] = (0.0, 0.5, 0.0),
+    fps: float = 10.0,
+    tracks_in_view: float = 3.0,
+    bias_drift_px: float = 0.5,
+    lifetime_s: tuple[float, float] = (6.0, 15.0),
+    speed_mps: tuple[float, float] = (0.5, 2.5),
+) -> TrackStream:
+    """Objects crossing the view (``lifetime_s``, ``speed_mps`` across, 6–25 m away), one pair per object per
+    frame.
+
+    Each object's pixel has a bias of its own (1σ 5 px across, 12 px up/down) that drifts (random walk,
+    ``bias_drift_px`` px/√s), on top of pixel noise (3 px, 6 px) and the radar's range/azimuth/elevation noise;
+    5 % of pairs are mismatches, and bursts (every 40 s on average, 1–2 s long) replace 60 % of the pairs by
+    mismatches.
+    The radar turns by ``jump_deg`` (camera-frame rotation vector, degrees) at ``jump_at_s``.
+    """
+    rng = np.random.default_rng(seed)
+    cam = default_camera()
+    r = rotvec_to_matrix(rng.normal(0.0, math.radians(2.0), 3)) @ R_CAMERA_RADAR_NOMINAL
+    t_cr = np.array([0.0, 0.07, 0.02]) + rng.normal(0.0, 0.01, 3)
+    r_jump = rotvec_to_matrix(np.radians(jump_deg)) @ r
+    n_frames = round(duration_s * fps)
+    lifetime = lifetime_s
+    rate = tracks_in_view / np.mean(lifetime)  # arrivals per second
+    tracks = []
+    t_arr = -float(rng.uniform(*lifetime))
+    while t_arr < duration_s:
+        z0 = rng.uniform(6.0, 25.0)
+        x0 = rng.uniform(-0.45, 0.45) * z0
+        speed = rng.uniform(*speed_mps) * rng.choice([-1.0, 1.0])
+        height = rng.uniform(0.4, 1.2)
+        life = rng.uniform(*lifetime)
+        bias0 = rng.normal(0.0, [5.0, 12.0])
+        tracks.append((t_arr, life, x0, z0, speed, height, bias0))
+        t_arr += float(rng.exponential(1.0 / rate))
+    bursts = []
+    tb = float(rng.exponential(40.0))
+    while tb < duration_s:
+        bursts.append((tb, tb + rng.uniform(1.0, 2.0)))
+        tb += float(rng.exponential(40.0))
+    rows_t, rows_pc, rows_bias, rows_track = [], [], [], []
+    biases = {k: tr[6].copy() for k, tr in enumerate(tracks)}
+    dt = 1.0 / fps
+    for f in range(n_frames):
+        tf = f * dt
+        for k, (t_start, life, x0, z0, speed, height, _) in enumerate(tracks):
+            if not (t_start <= tf < t_start + life):
+                continue
+            biases[k] = biases[k] + rng.normal(0.0, bias_drift_px * math.sqrt(dt), 2)
+            x = x0 + speed * (tf - t_start)
+            rows_t.append(tf)
+            rows_pc.append([x, 1.2 - height, z0])
+            rows_bias.append(biases[k].copy())
+            rows_track.append(k)
+    tt = np.asarray(rows_t)
+    pc = np.asarray(rows_pc)
+    uv = project_camera_points(pc, cam) + np.asarray(rows_bias) + rng.normal(0.0, [3.0, 6.0], (tt.size, 2))
+    after = np.zeros(tt.size, dtype=bool) if jump_at_s is None else tt >= jump_at_s
+    p_radar = np.where(after[:, None], (pc - t_cr) @ r_jump, (pc - t_cr) @ r)  # Rᵀ (p_c − t), row-wise
+    p_meas = perturb_spherical(p_radar, RADAR_NOISE, rng)
+    wrong = rng.random(tt.size) < 0.05
+    for b0, b1 in bursts:
+        wrong |= (tt >= b0) & (tt < b1) & (rng.random(tt.size) < 0.6)
+    uv[wrong] = np.stack([rng.uniform(0, 1279, wrong.sum()), rng.uniform(0, 719, wrong.sum())], axis=-1)
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < 1280) & (uv[:, 1] >= 0) & (uv[:, 1] < 720)
+    t_ns = np.round(tt * 1e9).astype(np.int64)[inside]
+    jump_ns = None if jump_at_s is None else round(jump_at_s * 1e9)
+    track_ids = np.asarray(rows_track, dtype=np.int64)[inside]
+    return TrackStream(t_ns, p_meas[inside], uv[inside], r, t_cr, jump_ns, track_ids)
+
+
+def _alarms(stream: TrackStream, cfg: OnlineConfig) -> list[int]:
+    blocks = detect_changes(
+        stream.t_ns, stream.points_radar, stream.uv_px, default_camera(), TRACK_SOLVER, cfg, track_ids=stream.track_ids
+    )
+    return [b.end_ns for b in blocks if b.status is not None and b.status.alarm]
+
+
+def test_fit_rotation_recovers_a_planted_turn_through_outliers() -> None:
+    s = _track_stream(5, duration_s=20.0, jump_at_s=0.0, jump_deg=(0.3, -0.4, 0.2))
+    fit = fit_rotation(s.points_radar, s.uv_px, default_camera(), s.R_camera_radar, s.t_camera_radar_m, TRACK_SOLVER)
+    err = np.degrees(fit.delta_rotvec_rad - np.radians([0.3, -0.4, 0.2]))
+    sigma = np.degrees(np.sqrt(np.diag(fit.covariance)))
+    assert abs(err[0]) < 4 * sigma[0] + 0.05 and abs(err[1]) < 4 * sigma[1] + 0.05, (err, sigma)
+    assert fit.inliers.size > 0.8 * s.t_ns.size
+
+
+def test_correlated_track_errors_fool_the_plain_test_but_not_the_robust_one() -> None:
+    """Ten stable minutes of street-like pairs: the default test stays quiet, the plain χ² CUSUM does not."""
+    stream = _track_stream(22, duration_s=600.0)
+    assert _alarms(stream, OnlineConfig()) == []
+    plain = OnlineConfig(self_normalise=False, cusum_cap=None, track_debias=False)
+    assert len(_alarms(stream, plain)) >= 5  # the stream reproduces the real failure mode (16 alarms)
+
+
+# ------------------------------------------------------------------------------------------------------------
+# the windows
 
 
 NOISE = RadarNoiseModel(0.02, math.radians(0.3), math.radians(1.0))
@@ -117,15 +302,17 @@ SOLVER = SolverConfig(sampling="all", radar_noise=NOISE, pixel_sigma_px=1.0, ran
 
 def test_solve_windows_finds_a_planted_jump() -> None:
     sp = _synth()
-    online = OnlineConfig(window_s=10.0, step_s=5.0)
-    jumped = sp.make_stream(
+    online = OnlineConfig(window_s=10.0, step_s=5.0, reference_blocks=4)
+    jumped: Any = sp.make_stream(
         3, duration_s=40.0, per_frame=2, jump_at_s=22.0, jump_deg=1.0, noise=NOISE, pixel_sigma_px=1.0
     )
     a = pairs_arrays(validate_pairs(jumped.table))
-    wins = solve_windows(a.timestamp_ns, a.points_radar, a.uv_px, jumped.intrinsics, SOLVER, online)
+    blocks: list[Any] = []
+    wins = solve_windows(a.timestamp_ns, a.points_radar, a.uv_px, jumped.intrinsics, SOLVER, online, blocks_out=blocks)
     alarms = [w for w in wins if w.change is not None and w.change.alarm]
     assert len(alarms) == 1
     assert alarms[0].end_ns - jumped.jump_time_ns <= 10e9
+    assert len(blocks) == 16 and sum(b.status is not None and b.status.alarm for b in blocks) == 1
     first = wins[0].solution
     assert first is not None and rotation_error_deg(first.R_camera_radar, jumped.R_camera_radar) < 0.3
     last = wins[-1].solution

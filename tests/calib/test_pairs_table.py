@@ -102,3 +102,18 @@ def test_motion_columns_become_velocities() -> None:
     arrays = pairs_arrays(validate_pairs(df))
     assert arrays.velocities_px_per_s is not None
     np.testing.assert_allclose(arrays.velocities_px_per_s[0], [10.0, -5.0])
+
+
+def test_sigma_columns_round_trip_and_reach_the_solver() -> None:
+    df = _table().with_columns(
+        pl.Series("sigma_range_m", [0.1, 0.2, None, 0.3, 0.1, 0.1]),
+        pl.Series("sigma_u_px", [2.0, 3.0, 4.0, 5.0, 6.0, -1.0]),
+    )
+    back = pairs_from_messages(pairs_to_messages(validate_pairs(df)))
+    assert back["sigma_range_m"].to_list() == [0.1, 0.2, None, 0.3, 0.1, 0.1]
+    sig = pairs_arrays(back).sigmas
+    assert sig is not None and sig.shape == (6, 5)
+    assert sig[0, 0] == 0.1 and math.isnan(sig[2, 0])
+    assert math.isnan(sig[5, 3])  # a non-positive sigma falls back to the solver's model
+    assert np.all(np.isnan(sig[:, 1]))  # absent column
+    assert pairs_arrays(validate_pairs(_table())).sigmas is None

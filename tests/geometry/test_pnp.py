@@ -245,3 +245,44 @@ def test_minimal_solvers_and_losses(solver: str, sample_size: int, loss: str) ->
     rot, trans = _errors(sol, scene)
     assert rot < 2.0 and trans < 40.0
     assert np.count_nonzero(scene.is_outlier[sol.inlier_indices]) <= 0.05 * sol.inlier_indices.size
+
+
+def test_per_pair_sigmas_weight_noisy_pairs_down() -> None:
+    """Half the pairs scatter 8x wider in azimuth (a car's loosely placed point): weighting each pair by its own
+    sigma (PairSigmas) beats one global noise model that fits neither half."""
+    from radlog.geometry.pnp import PairSigmas
+    from radlog.geometry.radar_noise import cartesian_from_spherical
+
+    cfg = SceneConfig(num_points=300, outlier_fraction=0.0, radar_noise=RadarNoiseModel(0.05, math.radians(0.5), 0.02))
+    plain, weighted = [], []
+    for seed in range(5):
+        rng = np.random.default_rng(200 + seed)
+        scene = make_scene(rng, cfg)
+        noisy = np.arange(300) % 2 == 1
+        r, az, el = spherical_from_cartesian(scene.points_radar)
+        az = az + np.where(noisy, rng.normal(0.0, math.radians(4.0), 300), 0.0)
+        pts = cartesian_from_spherical(r, az, el)
+        sol_a = solve_extrinsic(pts, scene.uv_px, scene.camera, ALL)
+        sig_az = np.where(noisy, math.radians(4.0), math.radians(0.5))
+        nan = np.full(300, np.nan)
+        sol_b = solve_extrinsic(pts, scene.uv_px, scene.camera, ALL, sigmas=PairSigmas(nan, sig_az, nan, nan, nan))
+        plain.append(_errors(sol_a, scene)[0])
+        weighted.append(_errors(sol_b, scene)[0])
+        # the reported 1σ knows which pairs to trust: it shrinks with the right weights
+        assert sol_b.metrics.num_inliers >= 0.97 * 300
+    assert float(np.median(weighted)) < 0.7 * float(np.median(plain))
+
+
+def test_bad_pair_sigmas_are_input_errors() -> None:
+    from radlog.geometry.pnp import PairSigmas
+
+    scene = make_scene(np.random.default_rng(3), SceneConfig(num_points=40, outlier_fraction=0.0))
+    ones = np.ones(40)
+    with pytest.raises(InputError, match=r"sigmas\.range_m must have shape"):
+        solve_extrinsic(
+            scene.points_radar, scene.uv_px, scene.camera, ALL, sigmas=PairSigmas(ones[:3], ones, ones, ones, ones)
+        )
+    with pytest.raises(InputError, match=r"sigmas\.u_px must be > 0"):
+        solve_extrinsic(
+            scene.points_radar, scene.uv_px, scene.camera, ALL, sigmas=PairSigmas(ones, ones, ones, -ones, ones)
+        )

@@ -109,3 +109,85 @@ def test_bad_weights_exit_2(street_rad: tuple[Path, list[np.ndarray]], tmp_path:
         assert result.exit_code == 2, (args, result.stderr)
         assert "radlog: error:" in result.stderr
     assert not (tmp_path / "x.mcap").exists()
+
+
+def _reference_crops(power: np.ndarray, bins: np.ndarray, geo: FeatureGeometry) -> np.ndarray:
+    """The crops by their definition, box by box (each box's own Doppler pooling of the cube's power)."""
+    import torch
+
+    from radlog.models.radar_features import _widen
+
+    p = torch.from_numpy(power)
+    n_r, n_a, n_d = p.shape
+    size, g = geo.crop_size, max(n_d // geo.crop_size, 1)
+    floor_db = float(torch.log10(p[::4].amax(dim=2).clamp_min(1e-6)).median()) * 10.0
+    out = []
+    for r0, r1, a0, a1 in bins[:, :4]:
+        r0, r1 = _widen(int(r0) - 1, int(r1) + 1, geo.min_range_bins, n_r)
+        a0, a1 = _widen(int(a0) - 1, int(a1) + 1, geo.min_azimuth_bins, n_a)
+        sub = p[r0 : r1 + 1, a0 : a1 + 1]
+        sub = sub[..., : g * (n_d // g)].reshape(sub.shape[0], sub.shape[1], n_d // g, g).amax(dim=3)
+        x = torch.log10(sub.clamp_min(1e-6)).mul_(10.0).sub_(floor_db).div_(10.0)[None, None]
+        out.append(torch.nn.functional.interpolate(x, size=(size,) * 3, mode="trilinear", align_corners=False)[0])
+    return torch.stack(out).numpy()
+
+
+def test_stage_embeddings_are_those_of_the_boxes_by_definition(
+    street_rad: tuple[Path, list[np.ndarray]], tmp_path: Path
+) -> None:
+    """The stage shares one Doppler pooling of the cube between the detector and the crops: the same values."""
+    import torch
+
+    from radlog.models.radar_features import RadarFeatureExtractor, crop_box, default_features_path
+    from radlog.radar.cfar import cube_power
+    from radlog.stages.detect import DetectStageConfig, run_detect
+    from radlog.stages.rad import decode_cube
+
+    rad, _ = street_rad
+    out = tmp_path / "yolo.mcap"
+    stage = run_detect(DetectStageConfig(radar_detector="yolo", camera_detector="none"), str(rad), str(out), quiet=True)
+    assert stage.radar_frames == 2 and torch.get_num_threads() == 1  # DetectStageConfig.threads
+    feats = RadarFeatureExtractor.load(default_features_path())
+    with open_log(rad) as reader:
+        cubes = [m.decode() for m in reader.messages([Topic.RADAR_RAD])]
+    for cube_msg, det in zip(cubes, _detections(out), strict=True):
+        cube, _ = decode_cube(cube_msg)
+        power = cube_power(cube, "magnitude_float16")
+        bins = np.array(
+            [[d.range_bin_min, d.range_bin_max, d.azimuth_bin_min, d.azimuth_bin_max] for d in det.detections]  # type: ignore[attr-defined]
+        )
+        assert len(bins) >= 1
+        ra, az = np.asarray(cube_msg.range_m), np.asarray(cube_msg.azimuth_sin)
+        crops, scal = crop_box(power, bins, ra, az, feats.geo)
+        np.testing.assert_array_equal(crops.numpy(), _reference_crops(power, bins, feats.geo))
+        with torch.inference_mode():
+            emb, _ = feats.model(crops, scal)
+        got = np.array([list(d.embedding) for d in det.detections], dtype=np.float32)  # type: ignore[attr-defined]
+        np.testing.assert_array_equal(got, emb.numpy().astype(np.float32))
+
+
+def test_threads_option_is_checked() -> None:
+    from radlog.errors import ConfigError
+    from radlog.stages.detect import DetectStageConfig
+
+    with pytest.raises(ConfigError, match="threads"):
+        DetectStageConfig(threads=0).validate()
+
+
+def test_read_ahead_keeps_order_and_raises_the_readers_error_in_place() -> None:
+    """radlog detect reads ahead on a second thread (radlog.logio.stage._read_ahead)."""
+    from radlog.errors import LogFormatError
+    from radlog.logio.stage import _read_ahead
+
+    def source():  # type: ignore[no-untyped-def]
+        yield from range(50)
+        raise LogFormatError("x.mcap: corrupted MCAP")
+
+    got = []
+    with pytest.raises(LogFormatError, match="corrupted"):
+        for m in _read_ahead(source(), 4):
+            got.append(m)
+    assert got == list(range(50))
+    early = _read_ahead(iter(range(1000)), 2)
+    assert [next(early) for _ in range(3)] == [0, 1, 2]
+    early.close()  # the caller stops: the thread ends

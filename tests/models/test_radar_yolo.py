@@ -84,6 +84,37 @@ def test_targets_decode_back_to_the_labelled_boxes() -> None:
     assert dec.cls[order].tolist() == classes[np.argsort(boxes[:, 0])].tolist()
 
 
+def test_neighbour_cells_learn_the_box_too_with_a_wide_offset_span() -> None:
+    geo = YoloGeometry(offset_span=3)
+    boxes = np.array([[99, 109, 40, 44, 25, 35], [156, 178, 23, 34, 30, 40]])
+    t = encode_targets(boxes, np.array([1, 0]), geo, radius=1)
+    assert len(t.reg_cells) == 18 and len(set(t.reg_cells.tolist())) == 18
+    centre = np.isin(t.reg_cells, t.cells)
+    assert np.all(t.reg_weight[centre] == 1.0) and np.all((t.reg_weight[~centre] >= 0.3) & (t.reg_weight[~centre] < 1))
+    assert np.all((t.reg_box[:, :2] > -1) & (t.reg_box[:, :2] < 2))
+    h, w = geo.grid_shape
+    for k, idx in enumerate(t.reg_cells):  # a peak at any of them decodes to its labelled box
+        i, j = divmod(int(idx), w)
+        out = torch.full((1, 8, h, w), -8.0)
+        out[0, 0, i, j] = 8.0
+        sig = np.clip((t.reg_box[k, :2] + 1.0) / 3.0, 1e-6, 1 - 1e-6)
+        out[0, 1:3, i, j] = torch.from_numpy(np.log(sig / (1 - sig)))
+        out[0, 3:5, i, j] = torch.from_numpy(t.reg_box[k, 2:])
+        out[0, 5 + int(t.reg_cls[k]), i, j] = 8.0
+        dec = decode_boxes(out, geo, threshold=0.5)[0]
+        want = boxes[0 if t.reg_cls[k] == 1 else 1, :4]
+        np.testing.assert_allclose(dec.inclusive_bins(geo)[0], want, atol=1)
+    with pytest.raises(ConfigError, match="offset_span"):
+        encode_targets(boxes, np.array([1, 0]), YoloGeometry(), radius=1)
+
+
+def test_fast_input_equals_its_definition() -> None:
+    from radlog.models.radar_yolo import _yolo_input_reference
+
+    power = np.random.default_rng(1).exponential(1.0, (256, 64, 64)).astype(np.float32) ** 3
+    assert torch.equal(yolo_input(power, GEO), _yolo_input_reference(power, GEO))
+
+
 def test_boxes_to_objects_reads_range_azimuth_velocity_elevation() -> None:
     power = np.full((256, 64, 64), 1.0, np.float32)
     power[120:125, 40:44, 40] = 1e4  # the object: Doppler bin 40 = +1.196 m/s

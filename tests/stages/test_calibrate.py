@@ -93,11 +93,12 @@ def test_calibrate_equals_piped_stages(piped: dict[str, Any], tmp_path: Path) ->
 
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped discriminator weights")
-def test_chain_pairs_equal_piped_pairs(piped: dict[str, Any]) -> None:
+@pytest.mark.parametrize("threads", [1, 2])
+def test_chain_pairs_equal_piped_pairs(piped: dict[str, Any], threads: int) -> None:
     from radlog.stages import detect as det_stage
     from radlog.stages import match as match_stage
     from radlog.stages import rad as rad_stage
-    from radlog.stages.calibrate import CalibrateConfig, ChainStage, _run_chain, capture_messages
+    from radlog.stages.calibrate import CalibrateConfig, ChainStage, _run_chain, _run_chain_pipelined, capture_messages
     from radlog.stages.ingest import IngestConfig
 
     cap = str(piped["cap"])
@@ -109,7 +110,10 @@ def test_chain_pairs_equal_piped_pairs(piped: dict[str, Any]) -> None:
         ChainStage("match", engine, match_stage.SPEC.consumes),
     ]
     kept: list[Any] = []
-    _run_chain(capture_messages(cfg.ingest), stages, kept.append, None)
+    if threads == 1:
+        _run_chain(capture_messages(cfg.ingest), stages, kept.append, None)
+    else:  # the two-thread chain hands the messages over in the same order
+        _run_chain_pipelined(capture_messages(cfg.ingest), stages, kept.append, None, split=1, queue_size=2)
     mem = [m.message for m in kept if m.topic == Topic.CALIB_PAIRS]
     assert len(mem) > 0
     assert [m.SerializeToString() for m in mem] == [m.SerializeToString() for m in piped["pairs"]]
@@ -143,3 +147,35 @@ def test_calibrate_bad_inputs(tmp_path: Path) -> None:
     assert res.exit_code == 2
     assert "radlog: error:" in res.stderr
     assert not (tmp_path / "x.json").exists()
+
+
+def test_pipelined_chain_raises_a_front_error_and_stops() -> None:
+    from radlog.stages.calibrate import ChainStage, MemMessage, _run_chain_pipelined
+
+    class Boom:
+        def on_message(self, m: Any) -> list[Any]:
+            if m.log_time_ns == 3:
+                raise InputError("bad frame 3")
+            return []
+
+        def finish(self) -> list[Any]:
+            return []
+
+    class Count:
+        seen = 0
+
+        def on_message(self, m: Any) -> list[Any]:
+            Count.seen += 1
+            return []
+
+        def finish(self) -> list[Any]:
+            return []
+
+    source = (MemMessage(Topic.RADAR_ADC, i, None) for i in range(1000))
+    stages = [
+        ChainStage("a", Boom(), frozenset({Topic.RADAR_ADC})),
+        ChainStage("b", Count(), frozenset({Topic.RADAR_ADC})),
+    ]
+    with pytest.raises(InputError, match="bad frame 3"):
+        _run_chain_pipelined(source, stages, None, None, split=1)
+    assert Count.seen == 3  # frames 0-2 went through; nothing after the error

@@ -98,6 +98,56 @@ def test_match_without_votes_yields_more_but_worse_pairs(weights: Path, tmp_path
     assert voted.score.precision >= loose.score.precision
 
 
+def test_lookahead_recalls_the_first_frames_of_a_track(weights: Path, tmp_path: Path) -> None:
+    """A frame decided after later frames have voted: every pair a causal vote emits is emitted too, plus the
+    first frames of each confirmed track, at the same precision."""
+    from radlog.calib.matching import MatchConfig
+
+    log = write_synthetic_log(tmp_path / "det.mcap", seed=6)
+    causal = run_match(
+        MatchStageConfig(match=MatchConfig(lookahead_frames=0), weights=str(weights)),
+        str(log),
+        str(tmp_path / "a.mcap"),
+        quiet=True,
+    )
+    ahead = run_match(
+        MatchStageConfig(match=MatchConfig(lookahead_frames=7), weights=str(weights)),
+        str(log),
+        str(tmp_path / "b.mcap"),
+        quiet=True,
+    )
+    assert causal.score is not None and ahead.score is not None
+    assert ahead.score.recall > causal.score.recall
+    assert ahead.score.precision >= causal.score.precision - 0.02
+    # the messages stay in radar-frame order
+    times = [m.timestamp.ToNanoseconds() for m in _pairs(tmp_path / "b.mcap")]
+    assert times == sorted(times)
+    with pytest.raises(ConfigError, match="lookahead"):
+        MatchConfig(window_frames=5, lookahead_frames=5).validate()
+
+
+def test_boxes_cut_by_the_image_border_make_no_pairs(weights: Path, tmp_path: Path) -> None:
+    from radlog.calib.matching import MatchConfig
+
+    log = write_synthetic_log(tmp_path / "det.mcap", seed=7)
+    keep = run_match(
+        MatchStageConfig(match=MatchConfig(border_margin_px=-1), weights=str(weights)),
+        str(log),
+        str(tmp_path / "a.mcap"),
+        quiet=True,
+    )
+    cut = run_match(
+        MatchStageConfig(match=MatchConfig(border_margin_px=340), weights=str(weights)),
+        str(log),
+        str(tmp_path / "b.mcap"),
+        quiet=True,
+    )
+    assert keep.engine.pairs_out > cut.engine.pairs_out
+    for msg in _pairs(tmp_path / "b.mcap"):
+        for pair in msg.pairs:  # no box within 340 px of the border: the box centres lie further in
+            assert pair.u > 340 and pair.v > 340
+
+
 def test_match_cli_and_labels_option(weights: Path, tmp_path: Path) -> None:
     log = write_synthetic_log(tmp_path / "det.mcap", seed=5, labels=False)
     (tmp_path / "other").mkdir()

@@ -1,0 +1,202 @@
+"""Benchmark: the online decalibration test (``radlog solve --online``) on real-chain pairs, against ground truth.
+
+Each case is ``CAPTURE_DIR:PAIRS`` — a simulated capture directory (its ground_truth.json and camera.yaml) and
+the pairs the chain found in it: a pairs table (parquet, ``radlog match --table``) or a chain MCAP holding
+/calib/pairs (``radlog calibrate CAPTURE_DIR -o chain.mcap``) — or a chain MCAP alone, taken as a stable log
+(no decalibration; intrinsics from its /camera/calibration), or a pairs table alone with ``X.camera.yaml``
+beside ``X.parquet``.  For each case the detection blocks of
+:func:`radlog.calib.online.detect_changes` run with the solver ``radlog calibrate`` uses, and the script reports:
+
+* the stable time the test watched (s; before the jump for a ``decalibration`` capture, all of it otherwise)
+  and the false alarms in it (any alarm before the jump, or a second alarm after the first one that follows it);
+* for a ``decalibration`` capture: the detection delay (the first alarm at or after the jump, minus the jump
+  time, s; the target is ≤ 10 s for a 0.5° jump) and the error of the estimated change time;
+* the noise scale ``ĉ`` the test settled on, and the blocks tested / skipped.
+
+Usage::
+
+    python pipelines/bench_online.py /tmp/s2/online/decal3001:/tmp/s2/online/decal3001.chain.mcap \\
+        /tmp/s2/online/street2001:/tmp/s2/online/street2001.chain.mcap [--json out.json] [--trace] \\
+        [--block 2.5 --test rotation --drift 6 --threshold 12 --cap 7 --reference-blocks 8]
+
+``--write-pairs DIR`` also writes each case's pairs table (``DIR/<capture>.pairs.parquet``), for
+``radlog solve --pairs … --intrinsics CAPTURE_DIR/camera.yaml --online``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+
+def load_pairs(path: Path) -> tuple[Any, Any]:
+    """A validated pairs table from a parquet file or from the /calib/pairs of an MCAP log, and the log's
+    /camera/calibration (None for a parquet file)."""
+    from radlog.calib.pairs_table import pairs_from_messages, read_pairs
+    from radlog.logio.reader import open_log
+    from radlog.logio.topics import Topic
+    from radlog.vision.intrinsics import from_foxglove_calibration
+
+    if path.suffix == ".parquet":  # intrinsics beside it, if any: X.parquet -> X.camera.yaml
+        from radlog.vision.intrinsics import load_intrinsics
+
+        beside = path.with_suffix(".camera.yaml")
+        return read_pairs(path), (load_intrinsics(beside) if beside.exists() else None)
+    intr = None
+    msgs = []
+    with open_log(str(path)) as reader:
+        for m in reader.messages(topics={Topic.CALIB_PAIRS, Topic.CAMERA_CALIBRATION}):
+            if m.topic == Topic.CALIB_PAIRS:
+                msgs.append(m.decode())
+            elif intr is None:
+                intr = from_foxglove_calibration(m.decode(), source=f"{path}: {m.topic}")
+    return pairs_from_messages(msgs, source=f"{path}: {Topic.CALIB_PAIRS}"), intr
+
+
+def bench_case(capture: Path | None, pairs_path: Path, args: argparse.Namespace) -> dict[str, Any]:
+    import numpy as np
+
+    from radlog.calib.online import OnlineConfig, PoseEstimate, detect_changes
+    from radlog.calib.pairs_table import pairs_arrays, write_pairs
+    from radlog.stages.calibrate import default_solve_config
+    from radlog.vision.intrinsics import load_intrinsics
+
+    gt: dict[str, Any] = {}
+    if capture is not None:
+        gt = json.loads((capture / "ground_truth.json").read_text())
+    df, log_intr = load_pairs(pairs_path)
+    intr = load_intrinsics(capture / "camera.yaml") if capture is not None else log_intr
+    if intr is None:
+        raise SystemExit(f"{pairs_path}: no intrinsics (give CAPTURE_DIR:PAIRS, or a log with /camera/calibration)")
+    name = capture.name if capture is not None else pairs_path.stem
+    if args.write_pairs:
+        out_dir = Path(args.write_pairs)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        write_pairs(out_dir / f"{name}.pairs.parquet", df)
+    a = pairs_arrays(df)
+    keep = a.score >= args.min_score
+    t_ns, pts, uv = a.timestamp_ns[keep], a.points_radar[keep], a.uv_px[keep]
+    track_ids = None
+    if "camera_object_id" in df.columns and not args.no_tracks:
+        track_ids = df["camera_object_id"].fill_null(-1).to_numpy().astype(np.int64)[keep]
+    cfg = OnlineConfig()
+    overrides = {
+        "detect_block_s": args.block,
+        "test": args.test,
+        "cusum_drift": args.drift,
+        "cusum_threshold": args.threshold,
+        "cusum_cap": args.cap,
+        "reference_blocks": args.reference_blocks,
+        "min_block_pairs": args.min_block_pairs,
+        "reference": args.reference,
+    }
+    cfg = replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+    if args.no_cap:
+        cfg = replace(cfg, cusum_cap=None)
+    if args.no_self_normalise:
+        cfg = replace(cfg, self_normalise=False)
+    nominal = None
+    if cfg.reference == "nominal":  # the true mount before any jump stands in for a /tf_static
+        if not gt:
+            raise SystemExit(f"{pairs_path}: --reference nominal needs the capture's ground_truth.json")
+        nominal = PoseEstimate(
+            int(t_ns.min()), np.asarray(gt["rotation_matrix"]), np.asarray(gt["translation_m"]), np.zeros((6, 6))
+        )
+    solver = default_solve_config().solver
+    start = time.monotonic()
+    blocks = detect_changes(t_ns, pts, uv, intr, solver, cfg, nominal=nominal, track_ids=track_ids)
+    wall_s = time.monotonic() - start
+    decal = gt.get("decalibration")
+    jump_ns = int(decal["t_ns"]) if decal else None
+    tested = [b for b in blocks if b.status is not None and np.isfinite(b.status.d2)]
+    alarms = [b for b in blocks if b.status is not None and b.status.alarm]
+    t_first, t_last = int(t_ns.min()), int(t_ns.max())
+    stable_end = jump_ns if jump_ns is not None else t_last
+    before = [b for b in alarms if b.end_ns <= (jump_ns if jump_ns is not None else t_last + 1)]
+    after = [b for b in alarms if jump_ns is not None and b.end_ns > jump_ns]
+    false_alarms = len(before) + max(0, len(after) - 1)
+    tested_stable = [b for b in tested if b.end_ns <= stable_end]
+    res: dict[str, Any] = {
+        "case": name,
+        "scenario": gt.get("scenario"),
+        "seconds": (t_last - t_first) * 1e-9,
+        "pairs": int(t_ns.size),
+        "blocks": len(blocks),
+        "blocks_tested": len(tested),
+        "stable_s_tested": len(tested_stable) * cfg.block_s,
+        "false_alarms": false_alarms,
+        "false_alarm_times_s": [round((b.end_ns - t_first) * 1e-9, 2) for b in before + after[1:]],
+        "scale": float(tested[-1].status.scale) if tested and tested[-1].status else None,
+        "wall_s": round(wall_s, 2),
+    }
+    if decal:
+        res["jump_s"] = (jump_ns - t_first) * 1e-9
+        res["jump_deg"] = decal.get("rotation_delta_deg_roll_pitch_yaw")
+        if after:
+            st = after[0].status
+            res["delay_s"] = round((after[0].end_ns - jump_ns) * 1e-9, 2)
+            if st is not None and st.change_time_ns is not None:
+                res["change_time_error_s"] = round((st.change_time_ns - jump_ns) * 1e-9, 2)
+        else:
+            res["delay_s"] = None
+        res["detected_within_10s"] = res["delay_s"] is not None and res["delay_s"] <= 10.0
+    if args.trace:
+        for b in blocks:
+            s = b.status
+            rel = (b.end_ns - t_first) * 1e-9
+            if s is None:
+                print(f"  {rel:7.2f}s n={b.num_pairs:4d} skipped", file=sys.stderr)
+            else:
+                print(
+                    f"  {rel:7.2f}s n={b.num_pairs:4d} d2={s.d2:8.2f} S={s.statistic:7.2f} "
+                    f"rot={s.deviation_rotation_deg:6.3f}deg c={s.scale:6.2f}{' ALARM' if s.alarm else ''}",
+                    file=sys.stderr,
+                )
+    return res
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("cases", nargs="+", help="CAPTURE_DIR:PAIRS (parquet or chain MCAP)")
+    ap.add_argument("--json", help="write the results here")
+    ap.add_argument("--trace", action="store_true", help="print every block on stderr")
+    ap.add_argument("--write-pairs", metavar="DIR", help="also write each case's pairs table here")
+    ap.add_argument("--min-score", type=float, default=0.0, help="leave out pairs with a lower match score")
+    ap.add_argument("--block", type=float, help="detection block (s)")
+    ap.add_argument("--test", choices=("rotation", "pose"))
+    ap.add_argument("--reference", choices=("running", "nominal"))
+    ap.add_argument("--drift", type=float)
+    ap.add_argument("--threshold", type=float)
+    ap.add_argument("--cap", type=float)
+    ap.add_argument("--no-cap", action="store_true")
+    ap.add_argument("--no-self-normalise", action="store_true")
+    ap.add_argument("--no-tracks", action="store_true", help="ignore camera_object_id (no track debiasing)")
+    ap.add_argument("--reference-blocks", type=int)
+    ap.add_argument("--min-block-pairs", type=int)
+    args = ap.parse_args(argv)
+    results = []
+    for case in args.cases:
+        cap, sep, pairs = case.partition(":")
+        res = bench_case(Path(cap), Path(pairs), args) if sep else bench_case(None, Path(cap), args)
+        results.append(res)
+        print(json.dumps(res))
+    fa = sum(r["false_alarms"] for r in results)
+    stable_min = sum(r["stable_s_tested"] for r in results) / 60.0
+    decal = [r for r in results if "delay_s" in r]
+    print(f"total: {fa} false alarm(s) in {stable_min:.1f} min of stable time tested", file=sys.stderr)
+    if decal:
+        ok = sum(1 for r in decal if r["detected_within_10s"])
+        delays = [r["delay_s"] for r in decal]
+        print(f"decalibration: {ok}/{len(decal)} detected within 10 s; delays (s): {delays}", file=sys.stderr)
+    if args.json:
+        Path(args.json).write_text(json.dumps(results, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,228 @@
+"""Fitting the point-pair model (``radlog train point-model``) on simulated training captures.
+
+Recipe (what :func:`train_point_model` does):
+
+1. Simulate captures for the training seeds and scenarios (default parking-lot and street, seeds 1000–1005;
+   evaluation uses seeds 0–99), ``seconds`` each, unless the work folder already holds them.
+2. Run ingest → rad → detect on each with the detectors ``radlog calibrate`` uses (the default radar
+   detector, the built-in camera detector): the offsets are those of the detectors at inference.
+3. Associate each radar detection with the labelled object whose 3D box (grown by 0.5 m) holds it, and each
+   camera box with the labelled box of IoU ≥ 0.5 (objects cut by the image border left out); the labels give
+   each object's 3D centre in the radar frame and, projected, in the image.  Classes are named as the
+   detectors name them (:data:`DETECTOR_CLASS`: a parked car is a car), since at inference the pair's class is
+   the camera's.  This is the only place labels
+   are read, and it is training only.
+4. :func:`radlog.calib.point_model.fit_point_model` per class; the file records seeds, counts and the command.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from radlog.calib.point_model import CameraSamples, PointModel, RadarSamples, fit_point_model
+from radlog.errors import ConfigError
+
+#: Default training seeds (disjoint from the evaluation seeds 0–99).
+TRAIN_SEEDS: tuple[int, ...] = tuple(range(1000, 1006))
+
+#: Simulator classes as the detectors name them (a parked car is a car to the camera); others are left out.
+DETECTOR_CLASS: dict[str, str] = {"car": "car", "parked_car": "car", "person": "person", "cyclist": "cyclist"}
+
+
+@dataclass(frozen=True)
+class PointModelTrainConfig:
+    """Options of ``radlog train point-model``."""
+
+    seeds: tuple[int, ...] = TRAIN_SEEDS
+    """Simulation seeds (keep them disjoint from the evaluation seeds 0–99)."""
+    scenarios: tuple[str, ...] = ("parking-lot", "street")
+    """Simulated scenarios; every seed is simulated in each."""
+    seconds: float = 8.0
+    """Length of each capture (s)."""
+    min_samples: int = 30
+    """Fewest samples for a class side to be fitted (otherwise the prior stays)."""
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` for an impossible option."""
+        if not self.seeds:
+            raise ConfigError("--seeds: no seeds")
+        if any(0 <= s < 100 for s in self.seeds):
+            raise ConfigError("--seeds: seeds 0-99 are the evaluation seeds; train on others (e.g. 1000-1005)")
+        if not (math.isfinite(self.seconds) and self.seconds > 0):
+            raise ConfigError(f"--seconds must be > 0, got {self.seconds}")
+        if self.min_samples < 1:
+            raise ConfigError(f"--min-samples must be >= 1, got {self.min_samples}")
+
+
+def detections_log(capture_dir: str | Path, *, force: bool = False, quiet: bool = True) -> Path:
+    """``capture_dir/det-point-model.mcap``: ingest → rad → detect with the calibrate detectors (made once)."""
+    from radlog.stages.detect import DetectStageConfig, run_detect
+    from radlog.stages.ingest import IngestConfig, run_ingest
+    from radlog.stages.rad import RadStageConfig, run_rad
+
+    cap = Path(capture_dir)
+    out = cap / "det-point-model.mcap"
+    if out.is_file() and not force:
+        return out
+    a, b = cap / ".pm-ingest.mcap", cap / ".pm-rad.mcap"
+    try:
+        run_ingest(IngestConfig(capture_dir=str(cap)), str(a), force=True, quiet=quiet)
+        run_rad(RadStageConfig(), str(a), str(b), quiet=quiet)
+        a.unlink()
+        run_detect(DetectStageConfig(camera_detector="builtin", radar_features="none"), str(b), str(out), quiet=quiet)
+    finally:
+        a.unlink(missing_ok=True)
+        b.unlink(missing_ok=True)
+    return out
+
+
+def samples_from_log(det_log: str | Path, labels_path: str | Path) -> tuple[RadarSamples, CameraSamples]:
+    """Radar and camera samples of one detection log, associated with its labels (training only)."""
+    from radlog.calib.matching import BoxTracks
+    from radlog.geometry.projection import camera_model, project_camera_points
+    from radlog.logio.reader import open_log
+    from radlog.logio.topics import Topic
+    from radlog.stages.match import GroundTruth, ImageFrame, decode_image_detections, decode_radar_detections
+    from radlog.vision.intrinsics import from_foxglove_calibration
+
+    truth = GroundTruth(labels_path)
+    r_cls: list[str] = []
+    r_det: list[np.ndarray] = []
+    r_cen: list[np.ndarray] = []
+    c_cls: list[str] = []
+    c_box: list[np.ndarray] = []
+    c_uv: list[np.ndarray] = []
+    cam: Any = None
+    topics = {Topic.RADAR_DETECTIONS, Topic.CAMERA_DETECTIONS, Topic.CAMERA_CALIBRATION}
+    with open_log(str(det_log)) as reader:
+        for m in reader.messages(topics=topics):
+            if m.topic == Topic.CAMERA_CALIBRATION:
+                if cam is None:
+                    intr = from_foxglove_calibration(m.decode(), source=f"{det_log}: {m.topic}")
+                    cam = camera_model(intr.K, intr.D, intr.distortion_model)
+                continue
+            if m.topic == Topic.RADAR_DETECTIONS:
+                frame = decode_radar_detections(m.decode(), m.log_time_ns)
+                objs = {int(o["object_id"]): o for o in truth.radar.get(frame.frame_index, [])}
+                for i, oid in enumerate(truth.radar_ids(frame)):
+                    o = objs.get(int(oid))
+                    if o is None or str(o["class"]) not in DETECTOR_CLASS:
+                        continue
+                    r_cls.append(DETECTOR_CLASS[str(o["class"])])
+                    r_det.append(frame.xyz_m[i])
+                    r_cen.append(np.asarray(o["box3d_radar"]["center_m"], dtype=np.float64))
+                continue
+            if cam is None:
+                continue
+            t_ns, boxes, classes, emb, name = decode_image_detections(m.decode(), m.log_time_ns)
+            zeros_i, zeros_f = np.zeros(boxes.shape[0], np.int64), np.zeros(boxes.shape[0])
+            empty = BoxTracks(zeros_i, zeros_f, zeros_f, zeros_f, zeros_i)  # no tracks needed for association
+            image = ImageFrame(t_ns, boxes, classes, emb, name, empty)
+            objs = {int(o["object_id"]): o for o in truth.camera.get(t_ns, [])}
+            for j, oid in enumerate(truth.camera_ids(image)):
+                o = objs.get(int(oid))
+                if o is None or o.get("truncated", False) or str(o["class"]) not in DETECTOR_CLASS:
+                    continue
+                centre_cam = np.asarray(o["box3d_camera"]["center_m"], dtype=np.float64)[None, :]
+                if centre_cam[0, 2] <= 0.5:
+                    continue
+                c_cls.append(DETECTOR_CLASS[str(o["class"])])
+                c_box.append(boxes[j])
+                c_uv.append(project_camera_points(centre_cam, cam)[0])
+    radar = RadarSamples(
+        r_cls,
+        np.asarray(r_det, dtype=np.float64).reshape(-1, 3),
+        np.asarray(r_cen, dtype=np.float64).reshape(-1, 3),
+    )
+    camera = CameraSamples(
+        c_cls,
+        np.asarray(c_box, dtype=np.float64).reshape(-1, 4),
+        np.asarray(c_uv, dtype=np.float64).reshape(-1, 2),
+    )
+    return radar, camera
+
+
+def _concat_radar(parts: Sequence[RadarSamples]) -> RadarSamples:
+    return RadarSamples(
+        [c for p in parts for c in p.class_name],
+        np.concatenate([p.detection_m for p in parts]) if parts else np.zeros((0, 3)),
+        np.concatenate([p.centre_m for p in parts]) if parts else np.zeros((0, 3)),
+    )
+
+
+def _concat_camera(parts: Sequence[CameraSamples]) -> CameraSamples:
+    return CameraSamples(
+        [c for p in parts for c in p.class_name],
+        np.concatenate([p.boxes_px for p in parts]) if parts else np.zeros((0, 4)),
+        np.concatenate([p.centre_uv_px for p in parts]) if parts else np.zeros((0, 2)),
+    )
+
+
+def train_point_model(
+    config: PointModelTrainConfig,
+    work_dir: str | Path,
+    out_path: str | Path,
+    *,
+    quiet: bool = False,
+    command: str = "",
+) -> PointModel:
+    """The recipe of the module doc: simulate, detect, associate, fit, write ``out_path``."""
+    from radlog.sim.scenarios import ScenarioConfig
+    from radlog.stages.simulate import SimulateConfig, run_simulate
+
+    config.validate()
+    t0 = time.monotonic()
+    work = Path(work_dir)
+    work.mkdir(parents=True, exist_ok=True)
+    radar_parts: list[RadarSamples] = []
+    camera_parts: list[CameraSamples] = []
+    for scenario in config.scenarios:
+        for seed in config.seeds:
+            cap = work / f"{scenario}-{seed}"
+            if not (cap / "labels.jsonl").is_file():
+                sc = ScenarioConfig(scenario=scenario, seed=seed, duration_s=config.seconds)
+                run_simulate(SimulateConfig(scenario=sc), cap, force=True, quiet=True)
+            log = detections_log(cap, quiet=True)
+            r, c = samples_from_log(log, cap / "labels.jsonl")
+            radar_parts.append(r)
+            camera_parts.append(c)
+            if not quiet:
+                print(
+                    f"train: {scenario} seed {seed}: {len(r.class_name)} radar, {len(c.class_name)} camera samples",
+                    file=sys.stderr,
+                )
+    radar, camera = _concat_radar(radar_parts), _concat_camera(camera_parts)
+    info = {
+        "seeds": list(config.seeds),
+        "scenarios": list(config.scenarios),
+        "seconds": config.seconds,
+        "radar_samples": len(radar.class_name),
+        "camera_samples": len(camera.class_name),
+        "radar_detector": "radlog detect default (calibrate's)",
+        "camera_detector": "builtin",
+        "elapsed_s": 0.0,
+        "command": command,
+    }
+    model = fit_point_model(radar, camera, min_samples=config.min_samples, fit_info=info)
+    info["elapsed_s"] = round(time.monotonic() - t0, 1)
+    model = PointModel(model.classes, model.default, model.pixel_sigma_floor_px, str(out_path), info)
+    model.save(out_path)
+    return model
+
+
+__all__ = [
+    "DETECTOR_CLASS",
+    "TRAIN_SEEDS",
+    "PointModelTrainConfig",
+    "detections_log",
+    "samples_from_log",
+    "train_point_model",
+]

@@ -1,0 +1,125 @@
+"""The point-pair model: moving both sides to the object's centre, fitting it, and its file."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from radlog.calib.point_model import (
+    POINT_MODEL_FORMAT,
+    CameraSamples,
+    ClassPointModel,
+    PointModel,
+    RadarSamples,
+    default_point_model_path,
+    fit_point_model,
+    load_point_model,
+    prior_point_model,
+)
+from radlog.errors import InputError
+
+
+def test_apply_moves_along_the_line_of_sight_and_scales_sigmas_with_the_box() -> None:
+    m = PointModel(
+        classes={
+            "person": ClassPointModel(
+                radial_offset_m=0.2, height_offset_m=0.1, offset_u=0.0, offset_v=-0.1, sigma_u=0.05, sigma_v=0.1
+            )
+        },
+        pixel_sigma_floor_px=1.0,
+    )
+    pts = np.array([[3.0, 4.0, 0.5], [0.0, 10.0, np.nan]])
+    boxes = np.array([[100.0, 200.0, 120.0, 260.0], [10.0, 10.0, 30.0, 50.0]])
+    out = m.apply(pts, boxes, ["person", "person"])
+    assert np.hypot(*out.points_radar_m[0, :2]) == pytest.approx(5.2)
+    # the azimuth is kept
+    assert math.atan2(out.points_radar_m[0, 0], out.points_radar_m[0, 1]) == pytest.approx(math.atan2(3.0, 4.0))
+    assert out.points_radar_m[0, 2] == pytest.approx(0.6)
+    assert np.isnan(out.points_radar_m[1, 2])
+    assert out.uv_px[0] == pytest.approx([110.0, 230.0 - 6.0])
+    assert out.sigma_v_px[0] == pytest.approx(math.hypot(1.0, 6.0))
+    assert out.sigma_u_px[0] == pytest.approx(math.hypot(1.0, 1.0))
+
+
+def test_unknown_class_uses_the_default() -> None:
+    m = PointModel(classes={}, default=ClassPointModel(radial_offset_m=1.0))
+    out = m.apply(np.array([[0.0, 5.0, 0.0]]), np.array([[0, 0, 10, 10.0]]), ["truck"])
+    assert out.points_radar_m[0, 1] == pytest.approx(6.0)
+
+
+def test_fit_recovers_offsets_and_spreads_despite_wrong_associations() -> None:
+    rng = np.random.default_rng(0)
+    n = 4000
+    centre = np.column_stack([rng.uniform(-5, 5, n), rng.uniform(5, 20, n), rng.uniform(0.5, 1.5, n)])
+    ground = np.hypot(centre[:, 0], centre[:, 1])
+    az = np.arctan2(centre[:, 0], centre[:, 1])
+    # detections: 0.15 m short of the centre, 0.08 m low, with 2 cm radial and 1 deg azimuth noise
+    g_det = ground - 0.15 + rng.normal(0, 0.02, n)
+    az_det = az + rng.normal(0, math.radians(1.0), n)
+    det = np.column_stack([g_det * np.sin(az_det), g_det * np.cos(az_det), centre[:, 2] - 0.08])
+    bad = rng.random(n) < 0.1  # 10 % wrong associations, far off
+    det[bad, :2] += rng.normal(0, 3.0, (int(bad.sum()), 2))
+    boxes = np.column_stack([np.full(n, 100.0), np.full(n, 100.0), np.full(n, 140.0), np.full(n, 200.0)])
+    uv = np.column_stack([120.0 + rng.normal(0, 2.0, n), 150.0 - 10.0 + rng.normal(0, 5.0, n)])
+    model = fit_point_model(
+        RadarSamples(["person"] * n, det, centre), CameraSamples(["person"] * n, boxes, uv), min_samples=30
+    )
+    p = model.for_class("person")
+    assert p.radial_offset_m == pytest.approx(0.15, abs=0.01)
+    assert p.height_offset_m == pytest.approx(0.08, abs=0.005)
+    assert math.degrees(p.sigma_azimuth_rad) == pytest.approx(1.0, rel=0.15)
+    assert p.offset_v == pytest.approx(-0.1, abs=0.005)
+    assert p.sigma_v == pytest.approx(0.05, rel=0.1)
+    assert p.samples_radar == n and p.samples_camera == n
+
+
+def test_too_few_samples_keep_the_prior() -> None:
+    prior = ClassPointModel(radial_offset_m=0.7)
+    model = fit_point_model(
+        RadarSamples(["car"] * 3, np.tile([0.0, 5.0, 0.0], (3, 1)), np.tile([0.0, 6.0, 0.0], (3, 1))),
+        CameraSamples([], np.zeros((0, 4)), np.zeros((0, 2))),
+        min_samples=30,
+        prior=prior,
+    )
+    assert model.for_class("car").radial_offset_m == 0.7
+
+
+def test_file_round_trip_and_bad_files(tmp_path: Path) -> None:
+    m = prior_point_model()
+    path = tmp_path / "pm.json"
+    m.save(path)
+    back = load_point_model(path)
+    assert back.classes == m.classes
+    assert back.default == m.default
+    with pytest.raises(InputError, match="not a radlog point model"):
+        (tmp_path / "x.json").write_text(json.dumps({"format": "other"}))
+        load_point_model(tmp_path / "x.json")
+    with pytest.raises(InputError, match="not JSON"):
+        (tmp_path / "y.json").write_text("{")
+        load_point_model(tmp_path / "y.json")
+    bad = m.to_dict()
+    bad["classes"]["car"]["sigma_range_m"] = -1
+    (tmp_path / "z.json").write_text(json.dumps(bad))
+    with pytest.raises(InputError, match="sigma_range_m must be > 0"):
+        load_point_model(tmp_path / "z.json")
+    bad["classes"]["car"] = {"radial_offset_m": "x"}
+    (tmp_path / "w.json").write_text(json.dumps(bad))
+    with pytest.raises(InputError, match="must be numbers"):
+        load_point_model(tmp_path / "w.json")
+    with pytest.raises(InputError, match="cannot read"):
+        load_point_model(tmp_path / "missing.json")
+
+
+def test_shipped_model_loads_and_was_fitted() -> None:
+    if not default_point_model_path().is_file():
+        pytest.skip("no shipped point model")
+    m = load_point_model()
+    assert m.to_dict()["format"] == POINT_MODEL_FORMAT
+    fit = m.fit
+    assert fit["radar_samples"] > 0 and fit["camera_samples"] > 0
+    assert not set(fit["seeds"]) & set(range(100)), "trained on evaluation seeds"
+    assert {"car", "person"} <= set(m.classes)
