@@ -468,11 +468,33 @@ def boxes_to_objects(
     )
 
 
+def fuse_batchnorm(model: nn.Module) -> nn.Module:
+    """Fold every eval-mode ``BatchNorm2d`` that follows a ``Conv2d`` in an ``nn.Sequential`` into the convolution.
+
+    For inference only: the fused convolution computes ``bn(conv(x))`` in one pass (the same values up to float
+    rounding), which saves the normalisation's pass over every feature map.  ``model`` must be in eval mode.
+    """
+    from torch.nn.utils.fusion import fuse_conv_bn_eval
+
+    if model.training:
+        raise ValueError("fuse_batchnorm needs a model in eval mode")
+    for module in model.modules():
+        if not isinstance(module, nn.Sequential):
+            continue
+        children = list(module.children())
+        for i in range(len(children) - 1):
+            conv, bn = children[i], children[i + 1]
+            if isinstance(conv, nn.Conv2d) and isinstance(bn, nn.BatchNorm2d):
+                module[i] = fuse_conv_bn_eval(conv, bn)
+                module[i + 1] = nn.Identity()
+    return model
+
+
 class RadarYoloDetector:
-    """The trained detector: weights -> :meth:`detect` on cubes."""
+    """The trained detector: weights -> :meth:`detect` on cubes (batch norms folded into the convolutions)."""
 
     def __init__(self, model: RadarYoloNet, geo: YoloGeometry, threshold: float = 0.3) -> None:
-        self.model = model.eval()
+        self.model = fuse_batchnorm(model.eval())
         self.geo = geo
         self.threshold = threshold
 

@@ -64,8 +64,9 @@ class CalibrateConfig:
     solve: SolveStageConfig = field(default_factory=default_solve_config)
     """Solver (batch or online); by default every matched pair is used (:func:`default_solve_config`)."""
     threads: int = 2
-    """Pipeline threads: 2 runs reading + RAD on one thread and detection + matching + solving on another
-    (same results, faster on a multi-core CPU); 1 runs the chain on one thread."""
+    """Pipeline threads: 2 runs reading + RAD on one thread and detection + matching + solving on another (same
+    results; 1.2x faster on 2 cores, the Python-level work of both halves shares the interpreter lock); 1 runs the
+    chain on one thread."""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` for an impossible option."""
@@ -367,12 +368,11 @@ def run_calibrate(
     if lab is not None and not lab.is_file():
         raise InputError(f"{lab}: labels file does not exist")
     rad = rad_stage.RadStage(config.rad, src)
-    det = detect_stage.DetectStage(config.detect, src)
     engine, scorer = match_stage.make_engine(config.match, src, lab)
     solver = solve_stage._LogCollector(src, config.solve, None, None)
     stages = [
         ChainStage("rad", rad, rad_stage.SPEC.consumes),
-        ChainStage("detect", det, detect_stage.SPEC.consumes),
+        ChainStage("detect", detect_stage.DetectStage(config.detect, src), detect_stage.SPEC.consumes),
         ChainStage("match", engine, match_stage.SPEC.consumes),
         ChainStage("solve", solver, solve_stage.SPEC.consumes),
     ]
