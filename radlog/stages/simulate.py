@@ -23,6 +23,7 @@ an error or Ctrl-C leaves nothing at OUT_DIR.
 
 from __future__ import annotations
 
+import contextlib
 import heapq
 import json
 import math
@@ -30,9 +31,11 @@ import multiprocessing as mp
 import os
 import queue
 import shutil
+import signal
 import sys
+import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import asdict, dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
@@ -491,6 +494,34 @@ def prepare_out_dir(out_dir: Path, force: bool) -> None:
         raise OutputError(f"{out_dir}: parent directory {parent} is not writable")
 
 
+@contextlib.contextmanager
+def _signals_deferred() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM until the block ends, then deliver them (main thread only; elsewhere a no-op).
+
+    Starting the radar process writes its start-up data down a pipe; a signal in the middle would end this process
+    with the child half-fed, and the child would print a traceback.  Deferred, the signal arrives once the child
+    has all it needs, and the usual clean-up terminates it quietly.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def hold(signum: int, frame: object) -> None:
+        caught.append(signum)
+
+    for sig in previous:
+        signal.signal(sig, hold)
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+        for signum in dict.fromkeys(caught):
+            os.kill(os.getpid(), signum)
+
+
 def run_simulate(
     cfg: SimulateConfig, out_dir: str | Path, *, force: bool = False, quiet: bool = False
 ) -> SimulateSummary:
@@ -579,7 +610,8 @@ def run_simulate(
                     os.environ[k] = "1"
                 try:
                     proc = ctx.Process(target=_radar_child, args=(args, kwargs, results), daemon=True)
-                    proc.start()
+                    with _signals_deferred():  # a child whose start-up data is cut off prints a traceback
+                        proc.start()
                 finally:
                     for k, v in saved.items():
                         if v is None:

@@ -34,6 +34,7 @@ def test_frames_are_timed_when_their_packets_arrived_not_when_read() -> None:
             pytest.skip("no kernel receive timestamps on this OS")
         t_sent = time.time_ns()
         _send(rx.address[1], stream)
+        t_sent_end = time.time_ns()  # loopback delivers each datagram as it is sent
         time.sleep(0.3)  # the receiver is late: the datagrams wait in the socket buffer
         t_read = time.time_ns()
         asm = FrameAssembler(BPF)
@@ -42,8 +43,9 @@ def test_frames_are_timed_when_their_packets_arrived_not_when_read() -> None:
         frames += asm.finish()
     assert res.reason == "idle" and res.packets == len(list(packet_spans(len(stream), 1456)))
     assert b"".join(bytes(f.data) for f in frames) == stream
-    for f in frames:  # kernel arrival times, ~0.3 s before the loop read them
-        assert t_sent <= f.t_ns < t_read, (f.t_ns - t_sent, t_read - t_sent)
+    for f in frames:  # kernel arrival times, during the sending, >= 0.3 s before the loop read them
+        assert t_sent <= f.t_ns <= t_sent_end, (f.t_ns - t_sent, t_sent_end - t_sent)
+        assert t_read - f.t_ns >= 300_000_000
 
 
 def test_user_clock_fallback_and_stop_event() -> None:

@@ -83,11 +83,19 @@ def _popen(chain: Chain, *args: str, stdin: int | None = subprocess.PIPE) -> sub
 
 
 def _finish(proc: subprocess.Popen[bytes]) -> tuple[int, str]:
+    """Wait for the process, then read its stderr.  Its stdin stays open until it has exited: closing it first
+    (as ``communicate`` does) would hand a stage that has not yet handled its signal an end of input."""
     try:
-        _, err = proc.communicate(timeout=30)
+        proc.wait(timeout=30)
     except subprocess.TimeoutExpired:
         proc.kill()
         raise
+    err = proc.stderr.read() if proc.stderr is not None else b""
+    if proc.stdin is not None:
+        try:
+            proc.stdin.close()
+        except OSError:
+            pass
     return proc.returncode, err.decode()
 
 
@@ -125,7 +133,9 @@ def test_sigkill_mid_stream_keeps_the_previous_output(
 def test_sigkill_while_writing_from_a_capture(chain: Chain, tmp_path: Path, stage: str) -> None:
     if stage == "simulate":
         target = copy_to(chain.cap, tmp_path / "cap")
-        args = ["simulate", str(target), *SIM_ARGS, "--seed", "4", "--force"]
+        i = SIM_ARGS.index("--seconds")
+        long_args = [*SIM_ARGS[:i], "--seconds", "60", *SIM_ARGS[i + 2 :]]  # still writing when it is killed
+        args = ["simulate", str(target), *long_args, "--seed", "4", "--force"]
         name = "cap"
     elif stage == "ingest":
         target = copy_to(chain.ingest, tmp_path / "out.mcap")
@@ -271,7 +281,9 @@ def test_sigterm_and_ctrl_c_clean_up(chain: Chain, tmp_path: Path, sig: int, cod
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 143), (signal.SIGINT, 130)])
 def test_simulate_interrupted_leaves_no_half_capture(chain: Chain, tmp_path: Path, sig: int, code: int) -> None:
     out = tmp_path / "cap"
-    proc = _popen(chain, "simulate", str(out), *SIM_ARGS, stdin=subprocess.DEVNULL)
+    # a minute of capture: still being written when the signal comes, however fast the machine
+    args = [*SIM_ARGS[: SIM_ARGS.index("--seconds")], "--seconds", "60", *SIM_ARGS[SIM_ARGS.index("--seconds") + 2 :]]
+    proc = _popen(chain, "simulate", str(out), *args, stdin=subprocess.DEVNULL)
     _wait_for(lambda: bool(_temps_of(tmp_path, "cap")), proc)
     time.sleep(0.3)
     proc.send_signal(sig)

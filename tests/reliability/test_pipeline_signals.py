@@ -6,6 +6,7 @@ import os
 import shlex
 import signal
 import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -20,12 +21,30 @@ def _group_alive(pgid: int) -> bool:
     return True
 
 
+#: A copy from stdin to stdout at about 1 MB/s that exits quietly on SIGINT / SIGPIPE (a test helper).
+THROTTLE = (
+    "import os, signal, sys, time\n"
+    "signal.signal(signal.SIGINT, lambda *a: os._exit(130))\n"
+    "signal.signal(signal.SIGPIPE, signal.SIG_DFL)\n"
+    "while True:\n"
+    "    b = sys.stdin.buffer.read(65536)\n"
+    "    if not b:\n"
+    "        break\n"
+    "    sys.stdout.buffer.write(b)\n"
+    "    sys.stdout.buffer.flush()\n"
+    "    time.sleep(0.065)\n"
+)
+
+
 def test_ctrl_c_in_a_pipeline_stops_every_stage_cleanly(chain: Chain, tmp_path: Path) -> None:
     rl = " ".join(shlex.quote(a) for a in RADLOG)
     out, js = tmp_path / "out.mcap", tmp_path / "x.json"
     solve = " ".join(shlex.quote(a) for a in SOLVE_ARGS)
+    # a throttle between ingest and rad (1 MB/s; it ends quietly on SIGINT) keeps the pipeline running however fast
+    # the machine: every stage is still at work when the signal comes
+    throttle = " ".join(shlex.quote(a) for a in (sys.executable, "-c", THROTTLE))
     line = (
-        f"{rl} ingest {shlex.quote(str(chain.cap))} -o - | {rl} rad - -o - | {rl} detect - -o - "
+        f"{rl} ingest {shlex.quote(str(chain.cap))} -o - | {throttle} | {rl} rad - -o - | {rl} detect - -o - "
         f"| {rl} match - -o - | {rl} solve - -o {shlex.quote(str(out))} --json {shlex.quote(str(js))} {solve}"
     )
     err_path = tmp_path / "stderr.txt"
