@@ -13,7 +13,21 @@ from dataclasses import dataclass
 from pathlib import Path
 
 RADLOG = [sys.executable, "-m", "radlog"]
+
+
 #: The tiny capture: 1 s of the parking lot at 320x180 (30 radar frames, 30 images).
+def default_signals() -> None:
+    """``preexec_fn`` of the subprocesses the tests interrupt: SIGINT back to its default disposition.
+
+    A job started in the background by a non-interactive shell (``bash .ci/run &``, nohup) inherits SIGINT *ignored*,
+    and Python then installs no KeyboardInterrupt handler; a Ctrl-C test must start its processes as a terminal
+    would.
+    """
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 SIM_ARGS = ["--scenario", "parking-lot", "--seed", "5", "--seconds", "1", "--width", "320", "--height", "180"]
 #: Solve settings that reach a result on the tiny capture's few dozen pairs.
 SOLVE_ARGS = ["--sampling", "all", "--min-points", "4"]

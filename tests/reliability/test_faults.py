@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from _reliability import RADLOG, SIM_ARGS, SOLVE_ARGS, Chain, copy_to, leftovers
+from _reliability import RADLOG, SIM_ARGS, SOLVE_ARGS, Chain, copy_to, default_signals, leftovers
 
 # ----- helpers -------------------------------------------------------------------------------------------------
 
@@ -79,7 +79,7 @@ def _feed_partially(proc: subprocess.Popen[bytes], data: bytes) -> threading.Thr
 
 def _popen(chain: Chain, *args: str, stdin: int | None = subprocess.PIPE) -> subprocess.Popen[bytes]:
     return subprocess.Popen([*RADLOG, *args], stdin=stdin, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                            env=chain.env())  # fmt: skip
+                            env=chain.env(), preexec_fn=default_signals)  # fmt: skip
 
 
 def _finish(proc: subprocess.Popen[bytes]) -> tuple[int, str]:

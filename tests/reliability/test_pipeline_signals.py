@@ -10,7 +10,7 @@ import sys
 import time
 from pathlib import Path
 
-from _reliability import RADLOG, SOLVE_ARGS, Chain, leftovers
+from _reliability import RADLOG, SOLVE_ARGS, Chain, default_signals, leftovers
 
 
 def _group_alive(pgid: int) -> bool:
@@ -50,7 +50,8 @@ def test_ctrl_c_in_a_pipeline_stops_every_stage_cleanly(chain: Chain, tmp_path: 
     err_path = tmp_path / "stderr.txt"
     with open(err_path, "wb") as err:
         proc = subprocess.Popen(["bash", "-c", line], stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                stderr=err, env=chain.env(), start_new_session=True)  # fmt: skip
+                                stderr=err, env=chain.env(), start_new_session=True,
+                                preexec_fn=default_signals)  # fmt: skip
         pgid = proc.pid
         try:
             end = time.monotonic() + 120
