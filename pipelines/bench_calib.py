@@ -52,7 +52,8 @@ def _project(points: np.ndarray, R: np.ndarray, t: np.ndarray, intr) -> np.ndarr
 
 
 def _object_centres(run, truth, n: int) -> np.ndarray:  # type: ignore[no-untyped-def]
-    """``[n, 3]`` per pair row: the 3D centre (radar frame) of the labelled object of a correct pair, else NaN."""
+    """``[n, 3]`` per pair row (in emission order): the 3D centre (radar frame) of the labelled object when the
+    labels call the match correct (radar detection and box of the same object), else NaN."""
     out = np.full((n, 3), np.nan)
     k = 0
     for frame, image, rows, cols in run.match.emitted:
@@ -145,7 +146,8 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
     uv = np.column_stack([df["u"].to_numpy(), df["v"].to_numpy()])
     err_gt = np.linalg.norm(_project(pts, R_gt, t_gt, intr) - uv, axis=1)
     # noise floor: RMS error under the true extrinsic of the pairs the labels call correct
-    correct = _correct_mask(run, GroundTruth(cap / "labels.jsonl"), len(df))
+    centres = _object_centres(run, GroundTruth(cap / "labels.jsonl"), len(df))
+    correct = np.all(np.isfinite(centres), axis=1)  # the pairs the labels call correct
     floor = float(np.sqrt(np.mean(err_gt[correct] ** 2))) if correct.any() else float("nan")
     cv = {}
     for thr in args.opencv_thresholds:
@@ -159,7 +161,7 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
     oracle = _oracle(
         pts,
         uv,
-        _object_centres(run, GroundTruth(cap / "labels.jsonl"), len(df)),
+        centres,
         R_gt,
         t_gt,
         intr,
@@ -194,19 +196,6 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         "calibrate_wall_s": wall,
         "realtime_factor": args.seconds / wall,
     }
-
-
-def _correct_mask(run, truth, n: int) -> np.ndarray:  # type: ignore[no-untyped-def]
-    """Per pair row (in emission order): True when the labels call the match correct."""
-    mask = np.zeros(n, dtype=bool)
-    k = 0
-    for frame, image, rows, cols in run.match.emitted:
-        rid, cid = truth.radar_ids(frame), truth.camera_ids(image)
-        for r, c in zip(rows, cols, strict=True):
-            if k < n:
-                mask[k] = rid[r] >= 0 and rid[r] == cid[c]
-            k += 1
-    return mask
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -14,7 +14,9 @@ detections of one radar frame and the boxes of the image paired with it, plus a 
    sliding window of frames a match must agree (same place, allowing for motion) with at least ``min_votes``
    votes of its camera track, and with most of them, before its correspondence is emitted.  A single frame's
    confusion (two cars at similar range) is outvoted by the frames around it.
-4. :func:`correspondence_points` — where on the object the correspondence lies (see its docstring).
+4. Where on the object the correspondence lies: the match stage uses the fitted point-pair model
+   (:mod:`radlog.calib.point_model`); :func:`correspondence_points` is the fixed rule it replaced (the radar point
+   pushed back by half the class depth, the box centre), kept for scripts that use it.
 
 The bearing cue: without an extrinsic, the radar azimuth and the box's horizontal bearing ``atan((u - cx)/fx)``
 differ by the unknown mount yaw (plus parallax).  :class:`BearingOffset` estimates that common offset as the
@@ -71,16 +73,9 @@ class MatchConfig:
     """Frames after a frame whose votes count in its decision (0: causal, decided at once); the window then
     spans ``window_frames - 1 - lookahead_frames`` frames before it and ``lookahead_frames`` after.  On the
     held-out parking-lot minute, 7 raised recall 0.698 -> 0.711 and lowered precision 0.885 -> 0.864."""
-
     border_margin_px: float = 2.0
     """A box within this many px of the image border is cut by it: its centre is not the image of the object's
     centre, so it yields no correspondence (it is still tracked and matched).  Negative: keep every box."""
-
-    @property
-    def lookahead(self) -> int:
-        """The lookahead in frames."""
-        return self.lookahead_frames
-
     radar_gate_m: float = 2.0
     """Radar track association: largest distance (m, x/y plane) from the predicted position."""
     vote_gate_m: float = 1.5
@@ -104,7 +99,7 @@ class MatchConfig:
             raise ConfigError(f"match threshold must be in (0, 1), got {self.threshold}")
         if self.window_frames < 1 or self.min_votes < 1 or self.min_votes > self.window_frames:
             raise ConfigError(f"votes: need 1 <= min_votes ({self.min_votes}) <= window_frames ({self.window_frames})")
-        if not 0 <= self.lookahead < self.window_frames:
+        if not 0 <= self.lookahead_frames < self.window_frames:
             raise ConfigError(
                 f"lookahead: need 0 <= lookahead ({self.lookahead_frames}) < window_frames ({self.window_frames})"
             )

@@ -62,28 +62,6 @@ class PointModelTrainConfig:
             raise ConfigError(f"--min-samples must be >= 1, got {self.min_samples}")
 
 
-def detections_log(capture_dir: str | Path, *, force: bool = False, quiet: bool = True) -> Path:
-    """``capture_dir/det-point-model.mcap``: ingest → rad → detect with the calibrate detectors (made once)."""
-    from radlog.stages.detect import DetectStageConfig, run_detect
-    from radlog.stages.ingest import IngestConfig, run_ingest
-    from radlog.stages.rad import RadStageConfig, run_rad
-
-    cap = Path(capture_dir)
-    out = cap / "det-point-model.mcap"
-    if out.is_file() and not force:
-        return out
-    a, b = cap / ".pm-ingest.mcap", cap / ".pm-rad.mcap"
-    try:
-        run_ingest(IngestConfig(capture_dir=str(cap)), str(a), force=True, quiet=quiet)
-        run_rad(RadStageConfig(), str(a), str(b), quiet=quiet)
-        a.unlink()
-        run_detect(DetectStageConfig(camera_detector="builtin", radar_features="none"), str(b), str(out), quiet=quiet)
-    finally:
-        a.unlink(missing_ok=True)
-        b.unlink(missing_ok=True)
-    return out
-
-
 def samples_from_log(det_log: str | Path, labels_path: str | Path) -> tuple[RadarSamples, CameraSamples]:
     """Radar and camera samples of one detection log, associated with its labels (training only)."""
     from radlog.calib.matching import BoxTracks
@@ -175,6 +153,7 @@ def train_point_model(
     command: str = "",
 ) -> PointModel:
     """The recipe of the module doc: simulate, detect, associate, fit, write ``out_path``."""
+    from radlog.models.discriminator_train import detections_log
     from radlog.sim.scenarios import ScenarioConfig
     from radlog.stages.simulate import SimulateConfig, run_simulate
 
@@ -190,7 +169,10 @@ def train_point_model(
             if not (cap / "labels.jsonl").is_file():
                 sc = ScenarioConfig(scenario=scenario, seed=seed, duration_s=config.seconds)
                 run_simulate(SimulateConfig(scenario=sc), cap, force=True, quiet=True)
-            log = detections_log(cap, quiet=True)
+            # the detectors calibrate runs: the default radar detector and the built-in camera detector
+            log = detections_log(
+                cap, radar_features="none", camera_embedding="crop-cnn-v1", camera_detector="builtin", quiet=True
+            )
             r, c = samples_from_log(log, cap / "labels.jsonl")
             radar_parts.append(r)
             camera_parts.append(c)
@@ -222,7 +204,6 @@ __all__ = [
     "DETECTOR_CLASS",
     "TRAIN_SEEDS",
     "PointModelTrainConfig",
-    "detections_log",
     "samples_from_log",
     "train_point_model",
 ]

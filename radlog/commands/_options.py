@@ -67,4 +67,30 @@ CompressionOpt = Annotated[
 ]
 """``--compression``: the output's MCAP chunk compression (default ``"zstd"``)."""
 
-__all__ = ["CompressionOpt", "DropOpt", "InputArg", "KeepOpt", "OutputOpt", "QuietOpt", "SalvageOpt"]
+DiscriminatorWeightsOpt = Annotated[
+    Optional[str],  # noqa: UP045
+    typer.Option("--weights", help="Discriminator weights (.pt); default: the shipped ones.", metavar="PT"),
+]
+"""``--weights``: the common-feature discriminator's weights (match, calibrate); None = the shipped ones."""
+
+PointModelOpt = Annotated[
+    Optional[str],  # noqa: UP045
+    typer.Option(
+        "--point-model",
+        help="Point-pair model JSON (radlog train point-model); default: the shipped one; 'prior': unfitted.",
+        metavar="JSON",
+    ),
+]
+"""``--point-model``: the point-pair model (match, calibrate); None = the shipped one."""
+
+__all__ = [
+    "CompressionOpt",
+    "DiscriminatorWeightsOpt",
+    "DropOpt",
+    "InputArg",
+    "KeepOpt",
+    "OutputOpt",
+    "PointModelOpt",
+    "QuietOpt",
+    "SalvageOpt",
+]

@@ -6,7 +6,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from radlog.commands._options import QuietOpt
+from radlog.commands._options import DiscriminatorWeightsOpt, PointModelOpt, QuietOpt
 
 
 def calibrate(
@@ -43,10 +43,7 @@ def calibrate(
     estimate_time_offset: Annotated[
         bool, typer.Option("--estimate-time-offset", help="Estimate the radar-camera time offset too.")
     ] = False,
-    weights: Annotated[
-        Optional[str],  # noqa: UP045
-        typer.Option("--weights", help="Discriminator weights (.pt); default: the shipped ones.", metavar="PT"),
-    ] = None,
+    weights: DiscriminatorWeightsOpt = None,
     threads: Annotated[
         int,
         typer.Option(
@@ -54,14 +51,7 @@ def calibrate(
             help="2: reading + RAD and detection + matching + solving on two threads (same result); 1: one.",
         ),
     ] = 2,
-    point_model: Annotated[
-        Optional[str],  # noqa: UP045
-        typer.Option(
-            "--point-model",
-            help="Point-pair model JSON (radlog train point-model); default: the shipped one; 'prior': unfitted.",
-            metavar="JSON",
-        ),
-    ] = None,
+    point_model: PointModelOpt = None,
     time_offset: Annotated[
         float, typer.Option("--time-offset", help="Prior camera-clock minus radar-clock offset (s).")
     ] = 0.0,

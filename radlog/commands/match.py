@@ -7,7 +7,17 @@ from typing import Annotated, Optional
 
 import typer
 
-from radlog.commands._options import CompressionOpt, DropOpt, InputArg, KeepOpt, OutputOpt, QuietOpt, SalvageOpt
+from radlog.commands._options import (
+    CompressionOpt,
+    DiscriminatorWeightsOpt,
+    DropOpt,
+    InputArg,
+    KeepOpt,
+    OutputOpt,
+    PointModelOpt,
+    QuietOpt,
+    SalvageOpt,
+)
 
 
 def match(
@@ -26,18 +36,8 @@ def match(
             metavar="JSONL",
         ),
     ] = None,
-    weights: Annotated[
-        Optional[str],  # noqa: UP045
-        typer.Option("--weights", help="Discriminator weights (.pt); default: the shipped ones.", metavar="PT"),
-    ] = None,
-    point_model: Annotated[
-        Optional[str],  # noqa: UP045
-        typer.Option(
-            "--point-model",
-            help="Point-pair model JSON (radlog train point-model); default: the shipped one; 'prior': unfitted.",
-            metavar="JSON",
-        ),
-    ] = None,
+    weights: DiscriminatorWeightsOpt = None,
+    point_model: PointModelOpt = None,
     threshold: Annotated[float, typer.Option("--threshold", help="Smallest match probability assigned.")] = 0.5,
     window: Annotated[int, typer.Option("--window", help="Vote window (radar frames).")] = 15,
     min_votes: Annotated[int, typer.Option("--min-votes", help="Votes a track pair needs in the window.")] = 5,

@@ -119,30 +119,36 @@ def detections_log(
     *,
     radar_features: str = "none",
     camera_embedding: str = "crop-hist-hog-v1",
+    camera_detector: str | None = None,
     force: bool = False,
     quiet: bool = True,
 ) -> Path:
-    """``capture_dir/det-<embeddings>.mcap``: ingest → rad → detect with label-made camera boxes (made once).
+    """``capture_dir/det-<embeddings>.mcap``: ingest → rad → detect, made once and reused.
 
     ``radar_features`` / ``camera_embedding`` are the detect stage's options (they set the embeddings).
+    ``camera_detector`` None: camera boxes made from the capture's labels (TRAINING ONLY); otherwise a
+    ``radlog detect --camera-detector`` value (e.g. ``builtin``), which is then part of the file name.
     """
     from radlog.stages.detect import DetectStageConfig, run_detect
     from radlog.stages.ingest import IngestConfig, run_ingest
     from radlog.stages.rad import RadStageConfig, run_rad
 
     cap = Path(capture_dir)
-    out = cap / f"det-{radar_features}-{camera_embedding}.mcap"
+    tag = f"det-{radar_features}-{camera_embedding}" + ("" if camera_detector is None else f"-{camera_detector}")
+    out = cap / f"{tag}.mcap"
     if out.is_file() and not force:
         return out
-    dets = cap / "dets.csv"
-    import_csv_from_labels(cap / "labels.jsonl", dets)
-    a, b = cap / ".ingest.mcap", cap / ".rad.mcap"
+    if camera_detector is None:
+        dets = cap / "dets.csv"
+        import_csv_from_labels(cap / "labels.jsonl", dets)
+        camera_detector = f"import:{dets}"
+    a, b = cap / f".{tag}.ingest.mcap", cap / f".{tag}.rad.mcap"
     try:
         run_ingest(IngestConfig(capture_dir=str(cap)), str(a), force=True, quiet=quiet)
         run_rad(RadStageConfig(), str(a), str(b), quiet=quiet)
         a.unlink()
         det_cfg = DetectStageConfig(
-            camera_detector=f"import:{dets}", radar_features=radar_features, camera_embedding=camera_embedding
+            camera_detector=camera_detector, radar_features=radar_features, camera_embedding=camera_embedding
         )
         run_detect(det_cfg, str(b), str(out), quiet=quiet)
     finally:

@@ -306,7 +306,7 @@ class MatchEngine:
             self.voter.add(entry.camera_tracks, entry.xy_m, entry.frame.t_ns * 1e-9)
         self._undecided.append(entry)
         outs: list[OutMessage] = []
-        while len(self._undecided) > self.config.match.lookahead:
+        while len(self._undecided) > self.config.match.lookahead_frames:
             out = self._decide(self._undecided.popleft())
             if out is not None:
                 outs.append(out)
