@@ -51,6 +51,13 @@ def calibrate(
             help="2: reading + RAD and detection + matching + solving on two threads (same result); 1: one.",
         ),
     ] = 2,
+    camera_process: Annotated[
+        bool,
+        typer.Option(
+            "--camera-process/--no-camera-process",
+            help="Decode the images and run the camera detector in a child process (same result).",
+        ),
+    ] = True,
     point_model: PointModelOpt = None,
     time_offset: Annotated[
         float, typer.Option("--time-offset", help="Prior camera-clock minus radar-clock offset (s).")
@@ -108,6 +115,7 @@ def calibrate(
         match=MatchStageConfig(weights=weights, point_model=point_model, time_offset_s=time_offset),
         solve=solve_cfg,
         threads=threads,
+        camera_process=camera_process,
     )
     run = run_calibrate(cfg, json_path=json_path, output=output, ros_yaml=ros_yaml, labels=labels, quiet=quiet)
     print_summary(run)

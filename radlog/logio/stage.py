@@ -11,7 +11,8 @@ at the end of the log.  :func:`run_stage` does the rest:
 * a consumed message is copied first (when not dropped) and the processor's outputs follow it;
 * a required topic without a message raises :class:`~radlog.errors.MissingTopicError` (before the
   pass for a seekable file with a summary; at the end for a stream), and no output is left behind;
-* progress goes to stderr; the output is atomic and carries the provenance chain.
+* progress goes to stderr; the output is atomic and carries the provenance chain;
+* a :class:`PrefetchingProcessor` splits its work over two threads (``prefetch=N``).
 
 Example::
 
@@ -29,9 +30,11 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
-from typing import Any, NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol, TypeVar, cast
 
 from radlog.logio.records import LogMessage
+
+_T = TypeVar("_T")
 
 
 class OutMessage(NamedTuple):
@@ -52,6 +55,25 @@ class StageProcessor(Protocol):
 
     def finish(self) -> Iterable[OutMessage]:
         """The log has ended: return what is left to write (e.g. a partial batch)."""
+        ...
+
+
+class PrefetchingProcessor(StageProcessor, Protocol):
+    """A :class:`StageProcessor` whose per-message work splits in two, run on two threads by :func:`run_stage`.
+
+    ``prefetch(m)`` runs on a background thread, in log order, up to ``prefetch`` messages ahead of the
+    caller; ``on_prefetched(m, prefetch(m))`` then runs on the caller's thread, in the same order.  The split
+    pays when both halves spend most of their time outside the GIL (decoding, numpy, torch): they overlap on
+    two cores.  ``prefetch`` must not touch state that ``on_prefetched`` changes; ``on_message(m)`` must equal
+    ``on_prefetched(m, prefetch(m))`` (the one-thread path).
+    """
+
+    def prefetch(self, message: LogMessage) -> Any:
+        """The first half of the work on one consumed message (thread-safe against :meth:`on_prefetched`)."""
+        ...
+
+    def on_prefetched(self, message: LogMessage, prefetched: Any) -> Iterable[OutMessage]:
+        """The second half: the messages to write for ``message``, given its :meth:`prefetch` result."""
         ...
 
 
@@ -138,6 +160,7 @@ def run_stage(
     compression: str = "zstd",
     chunk_size: int | None = None,
     read_ahead: int = 0,
+    prefetch: int = 0,
 ) -> StageResult:
     """Run one MCAP-to-MCAP stage (see the module doc); returns the counts.
 
@@ -145,6 +168,8 @@ def run_stage(
     (recorded in provenance); ``extra_inputs`` are other inputs to name in provenance (e.g. an
     intrinsics file).  ``read_ahead`` > 0: a background thread reads (decompresses, CRC-checks) up to that
     many messages ahead of the processor (:func:`_read_ahead`), for compute-heavy stages on big messages.
+    ``prefetch`` > 0: the processor is a :class:`PrefetchingProcessor`; a further thread runs its ``prefetch``
+    on the consumed messages up to that many ahead of ``on_prefetched`` (the output is the same).
     """
     from radlog.logio.reader import open_log
     from radlog.logio.writer import DEFAULT_CHUNK_SIZE, open_output
@@ -175,7 +200,22 @@ def run_stage(
                     per_topic[out.topic] = per_topic.get(out.topic, 0) + 1
 
             messages = reader.messages()
-            for message in _read_ahead(messages, read_ahead) if read_ahead > 0 else messages:
+            handle: Callable[[LogMessage, Any], Iterable[OutMessage]]
+            if read_ahead > 0:
+                messages = _read_ahead(messages, read_ahead)
+            if prefetch > 0:
+                if not callable(getattr(processor, "prefetch", None)):
+                    raise TypeError(f"stage {spec.name}: prefetch needs a PrefetchingProcessor")
+                pre = cast("PrefetchingProcessor", processor)
+                items = _read_ahead(_prefetched(messages, pre.prefetch, consumes), prefetch)
+                handle = pre.on_prefetched
+            else:
+                items = ((m, None) for m in messages)
+
+                def handle(message: LogMessage, _: Any) -> Iterable[OutMessage]:
+                    return processor.on_message(message)
+
+            for message, prefetched in items:
                 result.messages_in += 1
                 topic = message.topic
                 if topic not in dropped:
@@ -183,14 +223,27 @@ def run_stage(
                     result.passed_through += 1
                 if topic in consumes:
                     result.consumed += 1
-                    emit(processor.on_message(message))
+                    emit(handle(message, prefetched))
                 progress.update(reader.bytes_read)
             emit(processor.finish())
     return result
 
 
-def _read_ahead(messages: Iterator[LogMessage], depth: int) -> Iterator[LogMessage]:
-    """The messages of ``messages``, pulled by a daemon thread up to ``depth`` ahead of the caller.
+def _prefetched(
+    messages: Iterator[LogMessage], fn: Callable[[LogMessage], Any], topics: frozenset[str]
+) -> Iterator[tuple[LogMessage, Any]]:
+    """``(message, fn(message))`` for the messages on ``topics``, ``(message, None)`` for the others."""
+    try:
+        for m in messages:
+            yield m, (fn(m) if m.topic in topics else None)
+    finally:
+        close = getattr(messages, "close", None)
+        if close is not None:
+            close()  # an upstream read-ahead thread stops too
+
+
+def _read_ahead(messages: Iterator[_T], depth: int) -> Iterator[_T]:
+    """The items of ``messages``, pulled by a daemon thread up to ``depth`` ahead of the caller.
 
     Decompression and CRC checks (which release the GIL) then overlap the caller's work on a second core.
     Order is kept; an error of the reader (e.g. a :class:`~radlog.errors.LogFormatError`) is raised here, at
@@ -219,6 +272,10 @@ def _read_ahead(messages: Iterator[LogMessage], depth: int) -> Iterator[LogMessa
             put((1, None))
         except BaseException as err:  # handed to the caller, raised there
             put((2, err))
+        finally:
+            close = getattr(messages, "close", None)
+            if close is not None:
+                close()  # e.g. a generator with its own read-ahead thread: stopped from this thread
 
     worker = threading.Thread(target=pump, name="radlog-read-ahead", daemon=True)
     worker.start()
@@ -236,4 +293,12 @@ def _read_ahead(messages: Iterator[LogMessage], depth: int) -> Iterator[LogMessa
         worker.join(timeout=1.0)
 
 
-__all__ = ["FunctionProcessor", "OutMessage", "StageProcessor", "StageResult", "StageSpec", "run_stage"]
+__all__ = [
+    "FunctionProcessor",
+    "OutMessage",
+    "PrefetchingProcessor",
+    "StageProcessor",
+    "StageResult",
+    "StageSpec",
+    "run_stage",
+]

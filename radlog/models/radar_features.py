@@ -79,8 +79,86 @@ def crop_box(
 
     ``floor_db``: the frame's median power in dB (computed when not given).  ``pooled``: the cube's
     :func:`doppler_pooled` power with ``group = max(D // S, 1)`` when already at hand (e.g. from the YOLO
-    detector's input): the same crops without pooling each box again.
+    detector's input).
+
+    All boxes are resampled at once: the trilinear weights of ``interpolate(..., align_corners=False)`` are
+    separable, so each axis is one gather and one weighted sum over the batch (the values of the box-by-box
+    :func:`_crop_box_reference` to float rounding, several times faster for a frame's dozen boxes).
     """
+    p = torch.as_tensor(power).float()
+    K, A, D = p.shape
+    S = geo.crop_size
+    g = max(D // S, 1)
+    b = np.asarray(bins, dtype=np.int64).reshape(-1, np.shape(bins)[-1] if np.ndim(bins) == 2 else 4)
+    n = b.shape[0]
+    if n == 0:
+        return torch.zeros((0, 1, S, S, S)), torch.zeros((0, NUM_SCALARS))
+    exact_groups = g * (D // g) == D
+    q = pooled if pooled is not None and exact_groups else doppler_pooled(p, g)  # [K, A, Dg]
+    if floor_db is None:
+        # median over every 4th range row of the Doppler maxima: the same noise floor, 4x cheaper than all rows
+        rows = q[::4].amax(dim=2) if exact_groups else p[::4].amax(dim=2)  # the max of the group maxima: the same
+        floor_db = float(torch.log10(rows.clamp_min(1e-6)).median()) * 10.0
+    box = np.empty((n, 4), dtype=np.int64)
+    for k in range(n):
+        lo_r, hi_r, lo_a, hi_a = (int(v) for v in b[k, :4])
+        box[k, :2] = _widen(lo_r - 1, hi_r + 1, geo.min_range_bins, K)
+        box[k, 2:] = _widen(lo_a - 1, hi_a + 1, geo.min_azimuth_bins, A)
+    r0, r1, a0, a1 = box.T
+    len_r, len_a = r1 - r0 + 1, a1 - a0 + 1
+    # every box's window, padded to the longest (the padding gets zero weight and no say in the peak)
+    span_r, span_a = np.arange(int(len_r.max())), np.arange(int(len_a.max()))
+    in_r, in_a = span_r[None] < len_r[:, None], span_a[None] < len_a[:, None]  # [N, Lr], [N, La]
+    ri = torch.from_numpy(np.minimum(r0[:, None] + span_r, K - 1))
+    ai = torch.from_numpy(np.minimum(a0[:, None] + span_a, A - 1))
+    win = q[ri[:, :, None], ai[:, None, :]]  # [N, Lr, La, Dg] linear power
+    inside = torch.from_numpy(in_r[:, :, None] & in_a[:, None, :])
+    peak = win.amax(dim=3).masked_fill_(~inside, 0.0).amax(dim=(1, 2)).double().numpy()
+    db = torch.log10(win.clamp_min_(1e-6)).mul_(10.0).sub_(floor_db).div_(10.0)  # the crops' units
+    w_r = _linear_weights(len_r, span_r.size, S)  # [N, S, Lr]
+    w_a = _linear_weights(len_a, span_a.size, S)  # [N, S, La]
+    x = torch.bmm(w_r, db.reshape(n, span_r.size, -1)).reshape(n, S, span_a.size, -1)  # [N, S, La, Dg]
+    crops = torch.matmul(w_a[:, None], x)  # [N, S, S, Dg]
+    Dg = q.shape[2]
+    if Dg != S:  # Doppler resampled too (a cube with fewer than S Doppler bins, or not a multiple of S)
+        crops = crops @ _linear_weights(np.array([Dg]), Dg, S)[0].T
+    peak_db = 10.0 * np.log10(np.maximum(peak, 1e-6))  # the boxes' peaks in dB (log is monotonic)
+    dr = float(range_m[1] - range_m[0]) if len(range_m) > 1 else 1.0
+    du = float(azimuth_sin[1] - azimuth_sin[0]) if len(azimuth_sin) > 1 else 1.0
+    rc = float(range_m[0]) + (r0 + r1) / 2 * dr
+    scal = np.stack([rc / 25.0, len_r * dr / 5.0, rc * len_a * du / 5.0, (peak_db - floor_db) / 30.0], axis=1)
+    return crops[:, None].contiguous(), torch.from_numpy(scal.astype(np.float32))
+
+
+def _linear_weights(length: npt.NDArray[np.int64], width: int, size: int) -> torch.Tensor:
+    """``[N, size, width]`` weights of a linear resampling of runs of ``length`` (<= width) samples to ``size``.
+
+    Row ``j`` of run ``n`` holds the two taps of torch's ``interpolate(..., align_corners=False)``: source
+    coordinate ``(j + 0.5) length / size - 0.5``, clamped at 0, in float32 (its arithmetic).
+    """
+    n = length.shape[0]
+    scale = (length.astype(np.float32) / np.float32(size))[:, None]
+    src = np.maximum(scale * (np.arange(size, dtype=np.float32) + np.float32(0.5)) - np.float32(0.5), np.float32(0))
+    lo = src.astype(np.int64)
+    hi = lo + (lo < (length[:, None] - 1))
+    w1 = np.clip(src - lo, 0.0, 1.0).astype(np.float32)
+    w = np.zeros((n, size, width), dtype=np.float32)
+    rows, cols = np.meshgrid(np.arange(n), np.arange(size), indexing="ij")
+    w[rows, cols, lo] = 1.0 - w1
+    w[rows, cols, hi] += w1
+    return torch.from_numpy(w)
+
+
+def _crop_box_reference(
+    power: npt.NDArray[np.float32] | torch.Tensor,
+    bins: npt.NDArray[np.int64],
+    range_m: npt.NDArray[np.float64],
+    azimuth_sin: npt.NDArray[np.float64],
+    geo: FeatureGeometry,
+    floor_db: float | None = None,
+    pooled: torch.Tensor | None = None,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`crop_box` box by box, with torch's own trilinear ``interpolate`` (the definition; tests compare)."""
     p = torch.as_tensor(power).float()
     K, A, D = p.shape
     S = geo.crop_size

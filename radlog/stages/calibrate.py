@@ -18,15 +18,15 @@ from __future__ import annotations
 import heapq
 import sys
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 from radlog.errors import CalibrationError, ConfigError, InputError
 from radlog.logio.stage import OutMessage
 from radlog.logio.topics import FrameId, Topic
-from radlog.stages.detect import DetectStageConfig
+from radlog.stages.detect import DetectStage, DetectStageConfig
 from radlog.stages.ingest import IngestConfig
 from radlog.stages.match import MatchStageConfig
 from radlog.stages.rad import RadStageConfig
@@ -65,8 +65,10 @@ class CalibrateConfig:
     """Solver (batch or online); by default every matched pair is used (:func:`default_solve_config`)."""
     threads: int = 2
     """Pipeline threads: 2 runs reading + RAD on one thread and detection + matching + solving on another (same
-    results; 1.2x faster on 2 cores, the Python-level work of both halves shares the interpreter lock); 1 runs the
-    chain on one thread."""
+    results; the Python-level work of both halves shares the interpreter lock); 1 runs the chain on one thread."""
+    camera_process: bool = True
+    """Run the camera half of detect (reading and decoding the images, the camera detector, the crop embedding)
+    in a child process (:class:`CameraProcess`; same results), when the camera detector runs a network."""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` for an impossible option."""
@@ -88,19 +90,24 @@ class MemMessage:
     log_time_ns: int
     message: Any
     publish_time_ns: int = 0
+    precomputed: tuple[OutMessage, ...] | None = None
+    """What the detect stage makes of this message, already made elsewhere (calibrate's camera process)."""
 
     def decode(self) -> Any:
         """The protobuf message itself (no serialisation in between)."""
         return self.message
 
 
-def capture_messages(config: IngestConfig) -> Iterator[MemMessage]:
+def capture_messages(
+    config: IngestConfig, camera_stream: Callable[[], Iterator[tuple[int, int, int, MemMessage]]] | None = None
+) -> Iterator[MemMessage]:
     """The messages ``radlog ingest`` would write for ``config``, in the same order, without writing them.
 
     The capture is checked now (InputError / ConfigError for a missing or bad capture, as ``run_ingest``
-    raises them); the messages come as they are read.
+    raises them); the messages come as they are read.  ``camera_stream``: called when the first message is
+    asked for, it gives the camera's messages as :func:`camera_messages` does, made elsewhere
+    (:meth:`CameraProcess.messages`), instead of reading the frames here.
     """
-    from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
     from foxglove_schemas_protobuf.FrameTransform_pb2 import FrameTransform
 
     from radlog.logio.timeconv import ns_to_timestamp
@@ -108,8 +115,6 @@ def capture_messages(config: IngestConfig) -> Iterator[MemMessage]:
     from radlog.radar.dca1000 import DCA1000Reader, find_capture_files, read_capture_start_time
     from radlog.radar.formats import find_radar_config, load_radar_config
     from radlog.stages.ingest import frame_time_ns, load_nominal_extrinsic
-    from radlog.vision.frames import discover_camera, discover_intrinsics, iter_camera_frames, open_camera_source
-    from radlog.vision.intrinsics import load_intrinsics, to_foxglove_calibration
 
     cap = Path(config.capture_dir)
     if not cap.is_dir():
@@ -124,11 +129,7 @@ def capture_messages(config: IngestConfig) -> Iterator[MemMessage]:
         raise InputError(
             f"{cap}: no capture start time (no DCA1000 record log adc_data_Raw_LogFile.csv); pass --start-time"
         )
-    camera = open_camera_source(config.camera) if config.camera else discover_camera(cap)
-    if camera is None:
-        raise InputError(f"{cap}: no camera frames or video")
-    intr_path = Path(config.intrinsics) if config.intrinsics else discover_intrinsics(cap)
-    intrinsics = load_intrinsics(intr_path) if intr_path is not None else None
+    camera, intrinsics = _camera_source(config)
     nominal = load_nominal_extrinsic(config.nominal) if config.nominal else None
 
     def radar() -> Iterator[tuple[int, int, int, MemMessage]]:
@@ -139,27 +140,10 @@ def capture_messages(config: IngestConfig) -> Iterator[MemMessage]:
             adc = encode_adc_frame(frame.iq, t, frame.frame_index, stream_offset=frame.stream_offset)
             yield t, 2, k + 1, MemMessage(Topic.RADAR_ADC, t, adc)
 
-    def images() -> Iterator[tuple[int, int, int, MemMessage]]:
-        first = True
-        for k, cf in enumerate(
-            iter_camera_frames(camera, start_time_ns=config.camera_start_time_ns, jpeg_quality=config.jpeg_quality)
-        ):
-            if first and intrinsics is not None:
-                yield (
-                    cf.t_ns,
-                    1,
-                    -1,
-                    MemMessage(Topic.CAMERA_CALIBRATION, cf.t_ns, to_foxglove_calibration(intrinsics, cf.t_ns)),
-                )
-            first = False
-            img = CompressedImage(
-                timestamp=ns_to_timestamp(cf.t_ns), frame_id=FrameId.CAMERA, data=cf.data, format=cf.format
-            )
-            yield cf.t_ns, 3, k, MemMessage(Topic.CAMERA_IMAGE, cf.t_ns, img)
-
     def merged() -> Iterator[MemMessage]:
         wrote_tf = nominal is None
-        for t_ns, _, _, m in heapq.merge(radar(), images(), key=lambda e: (e[0], e[1])):
+        images = camera_stream() if camera_stream is not None else camera_messages(config, camera, intrinsics)
+        for t_ns, _, _, m in heapq.merge(radar(), images, key=lambda e: (e[0], e[1])):
             if not wrote_tf and nominal is not None:
                 (tx, ty, tz), (qx, qy, qz, qw) = nominal
                 tf = FrameTransform(
@@ -172,6 +156,219 @@ def capture_messages(config: IngestConfig) -> Iterator[MemMessage]:
             yield m
 
     return merged()
+
+
+def _camera_source(config: IngestConfig) -> tuple[Any, Any]:
+    """The capture's camera source and intrinsics (None when there are none), as ``radlog ingest`` finds them."""
+    from radlog.vision.frames import discover_camera, discover_intrinsics, open_camera_source
+    from radlog.vision.intrinsics import load_intrinsics
+
+    cap = Path(config.capture_dir)
+    camera = open_camera_source(config.camera) if config.camera else discover_camera(cap)
+    if camera is None:
+        raise InputError(f"{cap}: no camera frames or video")
+    intr_path = Path(config.intrinsics) if config.intrinsics else discover_intrinsics(cap)
+    return camera, (load_intrinsics(intr_path) if intr_path is not None else None)
+
+
+def camera_messages(config: IngestConfig, camera: Any, intrinsics: Any) -> Iterator[tuple[int, int, int, MemMessage]]:
+    """``(t_ns, order, index, message)`` of the capture's /camera/calibration (first) and /camera/image messages.
+
+    ``order`` ranks messages of equal time in :func:`capture_messages`'s merge (calibration 1, images 3).
+    """
+    from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+
+    from radlog.logio.timeconv import ns_to_timestamp
+    from radlog.vision.frames import iter_camera_frames
+    from radlog.vision.intrinsics import to_foxglove_calibration
+
+    first = True
+    for k, cf in enumerate(
+        iter_camera_frames(camera, start_time_ns=config.camera_start_time_ns, jpeg_quality=config.jpeg_quality)
+    ):
+        if first and intrinsics is not None:
+            calib = to_foxglove_calibration(intrinsics, cf.t_ns)
+            yield cf.t_ns, 1, -1, MemMessage(Topic.CAMERA_CALIBRATION, cf.t_ns, calib)
+        first = False
+        img = CompressedImage(
+            timestamp=ns_to_timestamp(cf.t_ns), frame_id=FrameId.CAMERA, data=cf.data, format=cf.format
+        )
+        yield cf.t_ns, 3, k, MemMessage(Topic.CAMERA_IMAGE, cf.t_ns, img)
+
+
+#: Messages of the camera process's batches (one pipe message each) and batches held ahead of the chain.
+CAMERA_BATCH: int = 4
+CAMERA_QUEUE: int = 16
+
+
+def camera_process_wanted(detect: DetectStageConfig) -> bool:
+    """Whether calibrate's camera half is worth a process of its own: a camera detector that runs a network."""
+    return detect.camera_detector not in ("none",) and not detect.camera_detector.startswith("import:")
+
+
+def _camera_process_main(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: Any) -> None:
+    """The camera process: the capture's camera messages and the detect stage's outputs for each, sent in batches.
+
+    Each record is ``(t_ns, order, index, topic, payload, outs)``: the serialised message and, for an image,
+    the serialised detect outputs ``[(topic, log_time_ns, payload)]``.  The stream ends with ``("end",)`` or, on
+    an error, ``("error", class name, message)``.  Ctrl-C is the parent's to handle (it ends this process).
+    """
+    import signal
+    from dataclasses import replace
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        from radlog.radar.dsp import import_torch
+
+        import_torch()
+        from radlog.logio.stage import _read_ahead
+        from radlog.stages.detect import DetectStage
+
+        stage = DetectStage(replace(detect, radar_detector="none"), source)
+        camera, intrinsics = _camera_source(ingest)
+
+        def prefetched() -> Iterator[tuple[int, int, int, MemMessage, Any]]:
+            for t_ns, order, k, m in camera_messages(ingest, camera, intrinsics):
+                yield t_ns, order, k, m, (stage.prefetch(cast(Any, m)) if m.topic == Topic.CAMERA_IMAGE else None)
+
+        batch: list[Any] = []
+        for t_ns, order, k, m, pre in _read_ahead(prefetched(), 2):  # decode + detector | embedding + messages
+            outs = [] if m.topic != Topic.CAMERA_IMAGE else list(stage.on_prefetched(cast(Any, m), pre))
+            enc = [(o.topic, o.log_time_ns, o.message.SerializeToString()) for o in outs]
+            batch.append((t_ns, order, k, m.topic, m.message.SerializeToString(), enc))
+            if len(batch) >= CAMERA_BATCH:
+                conn.send(batch)
+                batch = []
+        stage.finish()
+        conn.send(batch)
+        conn.send(("end",))
+    except BaseException as err:  # handed to the parent, which raises it
+        try:
+            conn.send(("error", type(err).__name__, str(err)))
+        except (OSError, ValueError):  # the parent has gone
+            pass
+    finally:
+        conn.close()
+
+
+class CameraProcess:
+    """The camera half of calibrate's detect stage in a child process: image reading, decoding, the camera
+    detector and the crop embedding run there, beside (not under) this process's interpreter lock.
+
+    :meth:`messages` gives the camera messages in :func:`camera_messages`'s form, each image carrying the
+    detect outputs made for it (``MemMessage.precomputed``); :class:`_DetectWithCameraProcess` passes those on.
+    The outputs are those the detect stage makes in this process (the same code on the same bytes).  An error
+    in the child is raised here as the same radlog error class; :meth:`close` ends the child.
+    """
+
+    def __init__(self, ingest: IngestConfig, detect: DetectStageConfig, source: str) -> None:
+        import multiprocessing
+        import queue
+        import threading
+
+        ctx = multiprocessing.get_context("spawn")  # not fork: this process may run threads (torch, the chain)
+        self._conn, child_conn = ctx.Pipe(duplex=False)
+        self._proc = ctx.Process(
+            target=_camera_process_main,
+            args=(ingest, detect, source, child_conn),
+            name="radlog-calibrate-camera",
+            daemon=True,
+        )
+        self._proc.start()
+        child_conn.close()
+        self._queue: queue.Queue[Any] = queue.Queue(maxsize=CAMERA_QUEUE)
+        self._stop = threading.Event()
+        self._drain = threading.Thread(target=self._pump, name="radlog-calibrate-camera-pipe", daemon=True)
+        self._drain.start()
+
+    def _pump(self) -> None:
+        """Move the child's batches into the bounded queue (so that the child runs ahead of the chain)."""
+        import queue
+
+        while not self._stop.is_set():
+            try:
+                item = self._conn.recv()
+            except (EOFError, OSError):
+                item = ("error", "CalibrationError", "calibrate's camera process ended without a result")
+            while not self._stop.is_set():
+                try:
+                    self._queue.put(item, timeout=0.1)
+                    break
+                except queue.Full:
+                    continue
+            if isinstance(item, tuple) and item and item[0] in ("end", "error"):
+                return
+
+    def messages(self) -> Iterator[tuple[int, int, int, MemMessage]]:
+        """``(t_ns, order, index, message)`` of the camera, images with their detect outputs precomputed."""
+        while True:
+            item = self._queue.get()
+            if isinstance(item, tuple):
+                if item[0] == "end":
+                    return
+                raise _child_error(item[1], item[2])
+            for t_ns, order, k, topic, payload, outs in item:
+                pre = tuple(OutMessage(ot, _decode(ot, op), ol) for ot, ol, op in outs)
+                yield t_ns, order, k, MemMessage(topic, t_ns, _decode(topic, payload), precomputed=pre or None)
+
+    def close(self) -> None:
+        """End the child (at once if it is still running) and the pipe."""
+        self._stop.set()
+        if self._proc.is_alive():
+            self._proc.terminate()
+        self._proc.join(timeout=5.0)
+        self._conn.close()
+        self._drain.join(timeout=1.0)
+
+
+def _decode(topic: str, payload: bytes) -> Any:
+    """A camera-side message of ``topic`` from its serialised bytes."""
+    from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
+    from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+    from foxglove_schemas_protobuf.ImageAnnotations_pb2 import ImageAnnotations
+
+    from radlog._proto.ImageDetections_pb2 import ImageDetections
+
+    kinds: dict[str, Any] = {
+        Topic.CAMERA_IMAGE: CompressedImage,
+        Topic.CAMERA_CALIBRATION: CameraCalibration,
+        Topic.CAMERA_DETECTIONS: ImageDetections,
+        Topic.CAMERA_ANNOTATIONS: ImageAnnotations,
+    }
+    return kinds[topic].FromString(payload)
+
+
+def _child_error(name: str, message: str) -> BaseException:
+    """The radlog error the camera process raised (by class name; CalibrationError for anything else)."""
+    from radlog import errors
+
+    cls = getattr(errors, name, None)
+    if isinstance(cls, type) and issubclass(cls, errors.RadlogError):
+        return cls(message)
+    return CalibrationError(f"calibrate's camera process failed: {name}: {message}")
+
+
+class _DetectWithCameraProcess:
+    """The detect stage with its camera outputs made by a :class:`CameraProcess` (radar work stays here)."""
+
+    def __init__(self, detect: DetectStage) -> None:
+        self.detect = detect
+
+    def on_message(self, message: Any) -> Iterable[OutMessage]:
+        pre = getattr(message, "precomputed", None)
+        if message.topic == Topic.CAMERA_IMAGE and pre is not None:
+            self.detect.images += 1
+            self.detect.camera_detections += sum(
+                len(o.message.detections) for o in pre if o.topic == Topic.CAMERA_DETECTIONS
+            )
+            return list(pre)
+        if message.topic == Topic.CAMERA_IMAGE:  # an image the camera process found nothing to say about
+            self.detect.images += 1
+            return []
+        return self.detect.on_message(message)
+
+    def finish(self) -> Iterable[OutMessage]:
+        return self.detect.finish()
 
 
 def detect_config_for(camera_detector: str, discriminator: Any, **options: Any) -> DetectStageConfig:
@@ -363,16 +560,28 @@ def run_calibrate(
     for path, what in ((output, "output log"), (json_path, "extrinsic JSON"), (ros_yaml, "ROS YAML")):
         _check_output_dir(path, what)
     src = str(config.ingest.capture_dir)
-    messages = capture_messages(config.ingest)  # checks the capture before the stages load their models
+    camera_proc: CameraProcess | None = None
+
+    def remote_camera() -> Iterator[tuple[int, int, int, MemMessage]]:
+        if camera_proc is None:
+            raise CalibrationError("calibrate's camera process is not running")
+        return camera_proc.messages()
+
+    use_process = config.camera_process and camera_process_wanted(config.detect)
+    # checks the capture before the stages load their models
+    messages = capture_messages(config.ingest, remote_camera if use_process else None)
     lab = Path(labels) if labels is not None else None
     if lab is not None and not lab.is_file():
         raise InputError(f"{lab}: labels file does not exist")
     rad = rad_stage.RadStage(config.rad, src)
     engine, scorer = match_stage.make_engine(config.match, src, lab)
     solver = solve_stage._LogCollector(src, config.solve, None, None)
+    detect = detect_stage.DetectStage(config.detect, src)
+    if use_process:
+        camera_proc = CameraProcess(config.ingest, config.detect, src)
     stages = [
         ChainStage("rad", rad, rad_stage.SPEC.consumes),
-        ChainStage("detect", detect_stage.DetectStage(config.detect, src), detect_stage.SPEC.consumes),
+        ChainStage("detect", _DetectWithCameraProcess(detect) if use_process else detect, detect_stage.SPEC.consumes),
         ChainStage("match", engine, match_stage.SPEC.consumes),
         ChainStage("solve", solver, solve_stage.SPEC.consumes),
     ]
@@ -383,14 +592,18 @@ def run_calibrate(
         else:
             _run_chain(source, chain, sink, progress)
 
-    with Progress(None, "calibrate", unit="frames", quiet=quiet) as progress:
-        if output is not None:
-            from radlog.logio.writer import open_output
+    try:
+        with Progress(None, "calibrate", unit="frames", quiet=quiet) as progress:
+            if output is not None:
+                from radlog.logio.writer import open_output
 
-            with open_output(output, stage="calibrate", config=config, inputs=[src]) as writer:
-                run_chain(messages, stages, lambda m: writer.write(m.topic, m.message, m.log_time_ns), progress)
-        else:
-            run_chain(messages, stages, None, progress)
+                with open_output(output, stage="calibrate", config=config, inputs=[src]) as writer:
+                    run_chain(messages, stages, lambda m: writer.write(m.topic, m.message, m.log_time_ns), progress)
+            else:
+                run_chain(messages, stages, None, progress)
+    finally:
+        if camera_proc is not None:
+            camera_proc.close()
     if solver.outcome is None:
         raise CalibrationError(f"{src}: no result")
     write_side_outputs(solver.outcome, json_path, ros_yaml)

@@ -24,7 +24,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -44,6 +44,9 @@ DETECTION_POINT_FIELDS: tuple[str, ...] = ("x", "y", "z", "velocity", "score")
 
 #: Messages read (decompressed, CRC-checked) ahead of the detectors by a second thread (radlog.logio.stage).
 READ_AHEAD: int = 4
+#: Messages decoded and run through the detectors (:meth:`DetectStage.prefetch`) on a third thread, ahead of
+#: the features, embeddings and output messages.
+PREFETCH: int = 2
 
 _ENCODING_NAMES = {1: "magnitude_float16", 2: "db_float16", 3: "complex64"}
 _FLOAT32 = 7  # foxglove.PackedElementField.NumericType.FLOAT32
@@ -226,7 +229,7 @@ def radar_detections_message(
         d.radial_velocity_mps = float(objects.radial_velocity_mps[i])
         d.score = float(objects.score[i])
         d.class_name = objects.class_name[i]
-        d.embedding.extend(float(v) for v in objects.embedding[i])
+        d.embedding.extend(np.asarray(objects.embedding[i], dtype=np.float64).tolist())
         d.has_elevation = bool(objects.has_elevation[i])
         d.num_cells = int(objects.num_cells[i])
         b = objects.bins[i]
@@ -290,6 +293,35 @@ def image_annotations_message(boxes_px: npt.NDArray[np.float64], labels: list[st
 
 
 # ----------------------------------------------------------------------------------------------- the stage
+
+
+class _CubeWork(NamedTuple):
+    """A /radar/rad message after :meth:`DetectStage.prefetch`: decoded, its power, the detector's output."""
+
+    msg: Any
+    power: Any
+    """``[K, A, D]`` float32 power."""
+    elevation: Any
+    range_m: npt.NDArray[Any]
+    azimuth_sin: npt.NDArray[Any]
+    velocity_mps: npt.NDArray[Any]
+    pools: dict[int, Any]
+    """Doppler-pooled power by group size (radlog.models.radar_features.doppler_pooled), shared by the models."""
+    found: Any
+    """yolo: DecodedBoxes of the cube; cfar: its RadarObjects."""
+
+
+class _ImageWork(NamedTuple):
+    """A /camera/image message after :meth:`DetectStage.prefetch`: decoded, the camera detector's boxes."""
+
+    msg: Any
+    t_ns: int
+    boxes_px: npt.NDArray[np.float64]
+    """``[N, 4]`` x_min, y_min, x_max, y_max in full-image px."""
+    classes: list[str]
+    scores: npt.NDArray[np.float64]
+    decoded: Any
+    """radlog.vision.detectors.decode_image's result, or None (imported boxes, none for this image)."""
 
 
 class DetectStage:
@@ -357,42 +389,61 @@ class DetectStage:
 
             self._features = RadarFeatureExtractor.load(cfg.radar_features)
 
-    def _radar_objects(self, msg: Any, cube: Any, encoding: str, elevation: Any) -> tuple[RadarObjects, str, str]:
-        """(objects, detector name, embedding name) of one decoded cube."""
-        from radlog.radar.cfar import CFAR_EMBEDDING_NAME, cube_power, detect_cube
+    def _detect_cube(self, message: LogMessage) -> _CubeWork:
+        """First half of a /radar/rad message (prefetch thread): decode, power, the detector itself."""
+        from radlog.radar.cfar import cube_power, detect_cube
+        from radlog.stages.rad import decode_cube
 
+        msg = message.decode()
+        try:
+            cube, elevation = decode_cube(msg)
+        except LogFormatError as err:
+            raise LogFormatError(f"{self.source}: {Topic.RADAR_RAD}: {err}") from err
+        encoding = _ENCODING_NAMES.get(int(msg.encoding))
+        if encoding is None:
+            raise LogFormatError(f"{self.source}: {Topic.RADAR_RAD}: unknown encoding {msg.encoding}")
         power = cube_power(cube, encoding)
         range_m = np.asarray(msg.range_m)
         azimuth_sin = np.asarray(msg.azimuth_sin)
         velocity_mps = np.asarray(msg.velocity_mps)
         pools: dict[int, Any] = {}
+        if self._yolo is not None:
+            from radlog.models.radar_features import doppler_pooled
 
-        def pooled(group: int) -> Any:
-            """The cube's power max-pooled over runs of ``group`` Doppler bins, computed once for both models."""
-            if group not in pools:
-                from radlog.models.radar_features import doppler_pooled
+            geo = self._yolo.geo
+            try:
+                geo.check_cube(power.shape, f"{self.source}: {Topic.RADAR_RAD} frame {msg.frame_index}")
+            except ConfigError as err:
+                raise LogFormatError(f"{self.source}: {Topic.RADAR_RAD} frame {msg.frame_index}: {err}") from err
+            group = power.shape[2] // geo.doppler_groups
+            pools[group] = doppler_pooled(power, group)  # shared with the features' crops when groups agree
+            found: Any = self._yolo.predict([power], [pools[group]])[0]
+        else:
+            found = detect_cube(power, range_m, azimuth_sin, velocity_mps, self.config.cfar, elevation_rad=elevation)
+        return _CubeWork(msg, power, elevation, range_m, azimuth_sin, velocity_mps, pools, found)
 
-                pools[group] = doppler_pooled(power, group)
-            return pools[group]
+    def _radar_objects(self, work: _CubeWork) -> tuple[RadarObjects, str, str]:
+        """Second half (caller's thread): (objects, detector name, embedding name) of one detected cube."""
+        from radlog.radar.cfar import CFAR_EMBEDDING_NAME
 
+        power = work.power
         if self._yolo is not None:
             from radlog.models.radar_yolo import DETECTOR_NAME, boxes_to_objects
 
-            geo = self._yolo.geo
-            geo.check_cube(power.shape, f"{self.source}: {Topic.RADAR_RAD} frame {msg.frame_index}")
-            boxes = self._yolo.predict([power], [pooled(power.shape[2] // geo.doppler_groups)])[0]
-            objects = boxes_to_objects(boxes, power, elevation, range_m, azimuth_sin, velocity_mps, geo)
+            objects = boxes_to_objects(
+                work.found, power, work.elevation, work.range_m, work.azimuth_sin, work.velocity_mps, self._yolo.geo
+            )
             name, emb_name = DETECTOR_NAME, "none"
         else:
-            objects = detect_cube(power, range_m, azimuth_sin, velocity_mps, self.config.cfar, elevation_rad=elevation)
+            objects = work.found
             name, emb_name = f"cfar-{self.config.cfar.method}", CFAR_EMBEDDING_NAME
         if self.config.radar_features == "auto" and self._features is None and self._features_fit(power.shape):
             from radlog.models.radar_features import RadarFeatureExtractor, default_features_path
 
             self._features = RadarFeatureExtractor.load(default_features_path())  # on the first fitting cube
         if self._features is not None and (self._features_strict or self._features_fit(power.shape)):
-            pool = pools.get(max(power.shape[2] // self._features.geo.crop_size, 1))  # when the detector made it
-            objects = self._with_features(objects, power, range_m, azimuth_sin, pool)
+            pool = work.pools.get(max(power.shape[2] // self._features.geo.crop_size, 1))  # when the detector made it
+            objects = self._with_features(objects, power, work.range_m, work.azimuth_sin, pool)
             emb_name = self._features_name()
         return objects, name, emb_name
 
@@ -447,12 +498,29 @@ class DetectStage:
         return objects._replace(embedding=emb, class_name=names)
 
     def on_message(self, message: LogMessage) -> Iterable[OutMessage]:
-        """Handle one /radar/rad, /radar/points or /camera/image message."""
+        """Handle one /radar/rad, /radar/points or /camera/image message (both halves on this thread)."""
+        return self.on_prefetched(message, self.prefetch(message))
+
+    def prefetch(self, message: LogMessage) -> Any:
+        """The half of the work that needs no stage state, run ahead on a second thread by ``run_stage``.
+
+        Decoding, the cube's power and the radar detector; the image's decoding and the camera detector.
+        What follows (the 3D-CNN features, the crop embedding, the messages) is :meth:`on_prefetched`'s.
+        """
         if message.topic == Topic.RADAR_RAD:
-            return self._on_cube(message) if self.config.radar_detector != "none" else []
+            return self._detect_cube(message) if self.config.radar_detector != "none" else None
+        if message.topic == Topic.CAMERA_IMAGE:
+            return self._detect_image(message) if self.config.camera_detector != "none" else None
+        return None
+
+    def on_prefetched(self, message: LogMessage, prefetched: Any) -> Iterable[OutMessage]:
+        """The messages to write for ``message``, given :meth:`prefetch`'s result for it."""
+        if message.topic == Topic.RADAR_RAD:
+            return self._on_cube(message, prefetched) if prefetched is not None else []
         if message.topic == Topic.RADAR_POINTS:
             return self._on_points(message)
-        return self._on_image(message)
+        self.images += 1
+        return self._on_image(message, prefetched) if prefetched is not None else []
 
     def finish(self) -> Iterable[OutMessage]:
         """Check that every imported detection matched an image."""
@@ -460,22 +528,11 @@ class DetectStage:
             self._matcher.check_all_matched(self.images)
         return []
 
-    def _on_cube(self, message: LogMessage) -> list[OutMessage]:
+    def _on_cube(self, message: LogMessage, work: _CubeWork) -> list[OutMessage]:
         from radlog.logio.timeconv import timestamp_to_ns
-        from radlog.stages.rad import decode_cube
 
-        msg = message.decode()
-        try:
-            cube, elevation = decode_cube(msg)
-        except LogFormatError as err:
-            raise LogFormatError(f"{self.source}: {Topic.RADAR_RAD}: {err}") from err
-        encoding = _ENCODING_NAMES.get(int(msg.encoding))
-        if encoding is None:
-            raise LogFormatError(f"{self.source}: {Topic.RADAR_RAD}: unknown encoding {msg.encoding}")
-        try:
-            objects, name, emb_name = self._radar_objects(msg, cube, encoding, elevation)
-        except ConfigError as err:
-            raise LogFormatError(f"{self.source}: {Topic.RADAR_RAD} frame {msg.frame_index}: {err}") from err
+        msg = work.msg
+        objects, name, emb_name = self._radar_objects(work)
         t_ns = timestamp_to_ns(msg.timestamp) if msg.HasField("timestamp") else message.log_time_ns
         self.radar_frames += 1
         self.radar_detections += objects.count
@@ -508,12 +565,10 @@ class DetectStage:
         outs.append(OutMessage(Topic.RADAR_DETECTIONS, det, message.log_time_ns))
         return outs
 
-    def _on_image(self, message: LogMessage) -> list[OutMessage]:
+    def _detect_image(self, message: LogMessage) -> _ImageWork:
+        """First half of a /camera/image message (prefetch thread): decode, the camera detector's boxes."""
         from radlog.logio.timeconv import timestamp_to_ns
 
-        self.images += 1
-        if self.config.camera_detector == "none":
-            return []
         if self._matcher is None and self._image_detector is None:
             self._load_camera_models()  # builtin: on the first image (a log without images needs no weights)
         msg = message.decode()
@@ -532,12 +587,19 @@ class DetectStage:
                 [[(v + 0.5) / s - 0.5 for v in (b.x_min, b.y_min, b.x_max, b.y_max)] for b in found], dtype=np.float64
             ).reshape(-1, 4)
             classes, scores = [b.class_name for b in found], np.array([b.score for b in found], dtype=np.float64)
-        det = self._image_detections(msg, t_ns, boxes, classes, scores, decoded)
-        labels = [f"{c} {sc:.2f}" for c, sc in zip(classes, scores, strict=True)]
-        self.camera_detections += len(classes)
+        return _ImageWork(msg, t_ns, boxes, classes, scores, decoded)
+
+    def _on_image(self, message: LogMessage, work: _ImageWork) -> list[OutMessage]:
+        det = self._image_detections(work.msg, work.t_ns, work.boxes_px, work.classes, work.scores, work.decoded)
+        labels = [f"{c} {sc:.2f}" for c, sc in zip(work.classes, work.scores, strict=True)]
+        self.camera_detections += len(work.classes)
         return [
             OutMessage(Topic.CAMERA_DETECTIONS, det, message.log_time_ns),
-            OutMessage(Topic.CAMERA_ANNOTATIONS, image_annotations_message(boxes, labels, t_ns), message.log_time_ns),
+            OutMessage(
+                Topic.CAMERA_ANNOTATIONS,
+                image_annotations_message(work.boxes_px, labels, work.t_ns),
+                message.log_time_ns,
+            ),
         ]
 
     def _decode(self, msg: Any, t_ns: int) -> Any:
@@ -583,7 +645,7 @@ class DetectStage:
             d.x_min, d.y_min, d.x_max, d.y_max = (float(v) for v in box)
             d.class_name = cls
             d.score = float(score)
-            d.embedding.extend(float(v) for v in e)
+            d.embedding.extend(np.asarray(e, dtype=np.float64).tolist())
         return out
 
 
@@ -616,6 +678,7 @@ def run_detect(
         extra_inputs=extra,
         compression=config.compression,
         read_ahead=READ_AHEAD,
+        prefetch=PREFETCH,
     )
     return stage
 

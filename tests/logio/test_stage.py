@@ -120,3 +120,77 @@ def test_pipe_error_in_the_middle(tmp_path: Path) -> None:
     assert p.returncode == 2
     lines = err.decode().strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("radlog: error: <stdin>: ")
+
+
+class _SplitSizes:
+    """The sizes stage as a PrefetchingProcessor: decoding on the prefetch thread, the message on the caller's."""
+
+    def __init__(self, fail_at: int | None = None) -> None:
+        import threading
+
+        self.fail_at = fail_at
+        self.prefetch_threads: set[int] = set()
+        self.caller_threads: set[int] = set()
+        self.seen = 0
+        self._ident = threading.get_ident
+
+    def prefetch(self, message: Any) -> int:
+        from radlog.errors import LogFormatError
+
+        self.prefetch_threads.add(self._ident())
+        size = len(message.decode().data)
+        if self.fail_at is not None and message.log_time_ns == self.fail_at:
+            raise LogFormatError(f"image at {message.log_time_ns} ns does not decode")
+        return size
+
+    def on_prefetched(self, message: Any, size: int) -> list[Any]:
+        from .toy_stages import OutMessage, _log
+
+        self.caller_threads.add(self._ident())
+        self.seen += 1
+        return [OutMessage(SIZES_TOPIC, _log(f"bytes={size}", message.log_time_ns), message.log_time_ns)]
+
+    def on_message(self, message: Any) -> list[Any]:
+        return self.on_prefetched(message, self.prefetch(message))
+
+    def finish(self) -> list[Any]:
+        return []
+
+
+def test_prefetch_splits_the_work_over_two_threads_with_the_same_output(tmp_path: Path, golden: Any) -> None:
+    import threading
+
+    from radlog.logio.stage import run_stage
+
+    from .toy_stages import SIZES_SPEC, SizesConfig
+
+    outs = {}
+    for prefetch in (0, 2):
+        for read_ahead in (0, 3):
+            proc = _SplitSizes()
+            out = tmp_path / f"p{prefetch}r{read_ahead}.mcap"
+            result = run_stage(
+                SIZES_SPEC, proc, input=str(golden.GOLDEN_PATH), output=str(out), config=SizesConfig(),
+                prefetch=prefetch, read_ahead=read_ahead,
+            )  # fmt: skip
+            assert result.consumed == result.written == proc.seen == 4
+            assert proc.caller_threads == {threading.get_ident()}
+            assert (proc.prefetch_threads == proc.caller_threads) is (prefetch == 0)
+            outs[prefetch, read_ahead] = [(m.topic, m.log_time_ns, m.data) for m in _read(out)[0]]
+    assert len({tuple(v) for v in outs.values()}) == 1  # the same messages, in the same order
+
+
+def test_prefetch_error_is_raised_in_place_and_leaves_no_output(tmp_path: Path, golden: Any) -> None:
+    from radlog.errors import LogFormatError
+    from radlog.logio.stage import run_stage
+
+    from .toy_stages import SIZES_SPEC, SizesConfig
+
+    originals, _ = _read(Path(golden.GOLDEN_PATH))
+    images = [m.log_time_ns for m in originals if m.topic == Topic.CAMERA_IMAGE]
+    proc = _SplitSizes(fail_at=images[2])
+    out = tmp_path / "bad.mcap"
+    with pytest.raises(LogFormatError, match="does not decode"):
+        run_stage(SIZES_SPEC, proc, input=str(golden.GOLDEN_PATH), output=str(out), config=SizesConfig(), prefetch=2)
+    assert proc.seen == 2  # the images before the bad one were handled, none after it
+    assert not out.exists() and not list(tmp_path.iterdir())

@@ -111,34 +111,21 @@ def test_bad_weights_exit_2(street_rad: tuple[Path, list[np.ndarray]], tmp_path:
     assert not (tmp_path / "x.mcap").exists()
 
 
-def _reference_crops(power: np.ndarray, bins: np.ndarray, geo: FeatureGeometry) -> np.ndarray:
-    """The crops by their definition, box by box (each box's own Doppler pooling of the cube's power)."""
-    import torch
-
-    from radlog.models.radar_features import _widen
-
-    p = torch.from_numpy(power)
-    n_r, n_a, n_d = p.shape
-    size, g = geo.crop_size, max(n_d // geo.crop_size, 1)
-    floor_db = float(torch.log10(p[::4].amax(dim=2).clamp_min(1e-6)).median()) * 10.0
-    out = []
-    for r0, r1, a0, a1 in bins[:, :4]:
-        r0, r1 = _widen(int(r0) - 1, int(r1) + 1, geo.min_range_bins, n_r)
-        a0, a1 = _widen(int(a0) - 1, int(a1) + 1, geo.min_azimuth_bins, n_a)
-        sub = p[r0 : r1 + 1, a0 : a1 + 1]
-        sub = sub[..., : g * (n_d // g)].reshape(sub.shape[0], sub.shape[1], n_d // g, g).amax(dim=3)
-        x = torch.log10(sub.clamp_min(1e-6)).mul_(10.0).sub_(floor_db).div_(10.0)[None, None]
-        out.append(torch.nn.functional.interpolate(x, size=(size,) * 3, mode="trilinear", align_corners=False)[0])
-    return torch.stack(out).numpy()
-
-
 def test_stage_embeddings_are_those_of_the_boxes_by_definition(
     street_rad: tuple[Path, list[np.ndarray]], tmp_path: Path
 ) -> None:
-    """The stage shares one Doppler pooling of the cube between the detector and the crops: the same values."""
+    """The stage shares one Doppler pooling of the cube between the detector and the crops: the same values.
+
+    And the batched crops are the box-by-box definition (torch's own trilinear resampling) to float rounding.
+    """
     import torch
 
-    from radlog.models.radar_features import RadarFeatureExtractor, crop_box, default_features_path
+    from radlog.models.radar_features import (
+        RadarFeatureExtractor,
+        _crop_box_reference,
+        crop_box,
+        default_features_path,
+    )
     from radlog.radar.cfar import cube_power
     from radlog.stages.detect import DetectStageConfig, run_detect
     from radlog.stages.rad import decode_cube
@@ -159,7 +146,9 @@ def test_stage_embeddings_are_those_of_the_boxes_by_definition(
         assert len(bins) >= 1
         ra, az = np.asarray(cube_msg.range_m), np.asarray(cube_msg.azimuth_sin)
         crops, scal = crop_box(power, bins, ra, az, feats.geo)
-        np.testing.assert_array_equal(crops.numpy(), _reference_crops(power, bins, feats.geo))
+        ref_crops, ref_scal = _crop_box_reference(power, bins, ra, az, feats.geo)
+        np.testing.assert_allclose(crops.numpy(), ref_crops.numpy(), rtol=0, atol=1e-5)
+        np.testing.assert_allclose(scal.numpy(), ref_scal.numpy(), rtol=1e-6, atol=1e-6)
         with torch.inference_mode():
             emb, _ = feats.model(crops, scal)
         got = np.array([list(d.embedding) for d in det.detections], dtype=np.float32)  # type: ignore[attr-defined]
@@ -191,3 +180,23 @@ def test_read_ahead_keeps_order_and_raises_the_readers_error_in_place() -> None:
     early = _read_ahead(iter(range(1000)), 2)
     assert [next(early) for _ in range(3)] == [0, 1, 2]
     early.close()  # the caller stops: the thread ends
+
+
+def test_prefetch_thread_gives_the_one_thread_output(
+    street_rad: tuple[Path, list[np.ndarray]], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Decoding and the detector run on a prefetch thread (DetectStage.prefetch): the same messages as inline."""
+    import radlog.stages.detect as detect_stage
+
+    rad, _ = street_rad
+    assert detect_stage.PREFETCH > 0
+    outs = []
+    for prefetch, read_ahead in ((detect_stage.PREFETCH, detect_stage.READ_AHEAD), (0, 0)):
+        monkeypatch.setattr(detect_stage, "PREFETCH", prefetch)
+        monkeypatch.setattr(detect_stage, "READ_AHEAD", read_ahead)
+        out = tmp_path / f"p{prefetch}.mcap"
+        cfg = detect_stage.DetectStageConfig(radar_detector="yolo", camera_detector="none")
+        detect_stage.run_detect(cfg, str(rad), str(out), quiet=True)
+        with open_log(out) as reader:
+            outs.append([(m.topic, m.log_time_ns, m.data) for m in reader.messages()])
+    assert outs[0] == outs[1]

@@ -52,6 +52,32 @@ def test_crop_shapes_scalars_and_widening() -> None:
     assert float(scal[1, 1]) == pytest.approx(GEO.min_range_bins * 0.0976 / 5, rel=0.01)
 
 
+@pytest.mark.parametrize("doppler_bins", [64, 128, 50, 16, 8])
+@pytest.mark.parametrize("cube", [(256, 64), (40, 10), (3, 2)])
+def test_batched_crops_are_the_box_by_box_resampling(doppler_bins: int, cube: tuple[int, int]) -> None:
+    """All boxes resampled at once equal torch's trilinear interpolate box by box, with or without pooling at hand.
+
+    Doppler axes that are a multiple of the crop, that are not (truncated groups), and that are shorter
+    (upsampled); boxes clipped at the cube's edges and cubes smaller than the minimum crop.
+    """
+    from radlog.models.radar_features import _crop_box_reference, doppler_pooled
+
+    rng = np.random.default_rng(doppler_bins + cube[0])
+    n_r, n_a = cube
+    power = (rng.gamma(1.0, 1.0, (n_r, n_a, doppler_bins)) * 10).astype(np.float32)
+    r0, a0 = rng.integers(0, n_r, 12), rng.integers(0, n_a, 12)
+    bins = np.stack(
+        [r0, np.minimum(r0 + rng.integers(0, 12, 12), n_r - 1), a0, np.minimum(a0 + rng.integers(0, 6, 12), n_a - 1)], 1
+    )
+    ra, az = np.arange(n_r) * 0.1, -1.0 + 2.0 * np.arange(n_a) / n_a
+    ref_crops, ref_scal = _crop_box_reference(power, bins, ra, az, GEO)
+    for pooled in (None, doppler_pooled(power, max(doppler_bins // GEO.crop_size, 1))):
+        crops, scal = crop_box(power, bins, ra, az, GEO, pooled=pooled)
+        assert crops.shape == ref_crops.shape and scal.shape == ref_scal.shape
+        np.testing.assert_allclose(crops.numpy(), ref_crops.numpy(), rtol=0, atol=1e-5)
+        np.testing.assert_allclose(scal.numpy(), ref_scal.numpy(), rtol=1e-6, atol=1e-6)
+
+
 def test_network_shapes_and_normalised_embedding() -> None:
     net = RadarFeatureNet(GEO).eval()
     with torch.inference_mode():

@@ -179,3 +179,57 @@ def test_pipelined_chain_raises_a_front_error_and_stops() -> None:
     with pytest.raises(InputError, match="bad frame 3"):
         _run_chain_pipelined(source, stages, None, None, split=1)
     assert Count.seen == 3  # frames 0-2 went through; nothing after the error
+
+
+def _chain_log(cap: Path, tmp: Path, camera_process: bool, name: str) -> tuple[Any, list[tuple[str, int, bytes]]]:
+    """calibrate with the built-in camera detector: (the JSON or the error text, the log's camera-side messages)."""
+    from radlog.errors import CalibrationError
+    from radlog.models.discriminator import load_discriminator
+    from radlog.stages.calibrate import CalibrateConfig, detect_config_for, run_calibrate
+    from radlog.stages.ingest import IngestConfig
+
+    cfg = CalibrateConfig(
+        ingest=IngestConfig(capture_dir=str(cap)),
+        detect=detect_config_for("builtin", load_discriminator()),
+        match=MATCH,
+        camera_process=camera_process,
+    )
+    js, log = tmp / f"{name}.json", tmp / f"{name}.mcap"
+    try:
+        run_calibrate(cfg, json_path=str(js), output=str(log), quiet=True)
+        result: Any = json.loads(js.read_text())
+    except CalibrationError as err:  # a 1 s capture may be degenerate: then both fail the same way
+        result = str(err)
+    if not log.exists():
+        return result, []
+    with open_log(str(log)) as r:
+        camera = {Topic.CAMERA_IMAGE, Topic.CAMERA_DETECTIONS, Topic.CAMERA_ANNOTATIONS, Topic.CALIB_PAIRS}
+        return result, [(m.topic, m.log_time_ns, m.data) for m in r.messages(topics=camera)]
+
+
+@pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped discriminator weights")
+def test_camera_process_gives_the_in_process_chain(piped: dict[str, Any], tmp_path: Path) -> None:
+    """The camera half of detect in a child process: the same images, detections, pairs and result."""
+    remote = _chain_log(piped["cap"], tmp_path, True, "remote")
+    local = _chain_log(piped["cap"], tmp_path, False, "local")
+    assert sum(1 for t, _, _ in local[1] if t == Topic.CAMERA_DETECTIONS) == 30  # one per image of the 1 s capture
+    assert remote == local
+
+
+def test_camera_process_error_is_the_in_process_error(piped: dict[str, Any], tmp_path: Path) -> None:
+    """A frame that does not decode fails the run with the same error class and message, child process or not."""
+    import shutil
+
+    from radlog.errors import RadlogError
+
+    cap = tmp_path / "cap"
+    shutil.copytree(piped["cap"], cap)
+    frames = sorted((cap / "camera").glob("*.jpg"))
+    frames[5].write_bytes(b"not a jpeg")
+    errors = []
+    for camera_process in (True, False):
+        with pytest.raises(RadlogError) as err:
+            _chain_log(cap, tmp_path, camera_process, f"bad{camera_process}")
+        errors.append((type(err.value), str(err.value)))
+        assert not list(tmp_path.glob(f"bad{camera_process}.*"))  # nothing half-written
+    assert errors[0] == errors[1]
