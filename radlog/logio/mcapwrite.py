@@ -43,6 +43,12 @@ from mcap.records import (
 MAGIC = b"\x89MCAP0\r\n"
 #: Chunk compressions this writer offers.
 COMPRESSIONS = ("zstd", "lz4", "none")
+#: A chunk whose compression saves less than this fraction of its size is stored uncompressed (MCAP compression
+#: ``""``, which every reader takes).  Float16 RAD cubes (zstd saves ~16 %) and JPEG images (~0 %) hardly
+#: compress, and every reader of the log would pay to decompress each such chunk (a RAD cube's chunk costs
+#: ``radlog detect`` as much time as its 3D-CNN features); int16 ADC frames (~53 % saved), detections and
+#: pairs keep their compression.
+MIN_SAVING: float = 0.2
 
 
 # Opcode, record length, channel id, sequence, log time, publish time (a Message record's head).
@@ -290,10 +296,11 @@ class McapRecordWriter:
     def _write_chunk(self, job: _ChunkJob) -> None:
         raw = b"".join(job.parts)
         crc = zlib.crc32(raw)
-        if self._compress is None:
-            name, payload = "", raw
-        else:
-            name, payload = self._compression, self._compress(raw)
+        name, payload = "", raw
+        if self._compress is not None:
+            packed = self._compress(raw)
+            if len(packed) <= (1.0 - MIN_SAVING) * len(raw):
+                name, payload = self._compression, packed
         chunk_start = self._pos
         head = _CHUNK_HEAD.pack(
             Opcode.CHUNK,

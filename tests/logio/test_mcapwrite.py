@@ -87,6 +87,32 @@ def test_readable_by_mcap_readers(compression: str) -> None:
     assert [m.name for m in seeking.iter_metadata()] == ["mid", "end"]
 
 
+@pytest.mark.parametrize("compression", ["zstd", "lz4"])
+def test_chunks_that_do_not_compress_are_stored_plain(compression: str) -> None:
+    """Random bytes (like float16 noise floors or JPEG data) go uncompressed; compressible chunks stay compressed."""
+    import random
+
+    from radlog.logio.mcapwrite import MIN_SAVING
+
+    rng = random.Random(0)
+    out = io.BytesIO()
+    w = McapRecordWriter(out, chunk_size=8192, compression=compression)
+    ch = w.add_channel("/noise", "raw", w.add_schema("", "", b""), {})
+    payloads = [rng.randbytes(3000) if i < 20 else bytes(3000) for i in range(40)]
+    for i, data in enumerate(payloads):
+        w.add_message(ch, 1_000 + i, 1_000 + i, i, data)
+    w.finish()
+    seeking = SeekingReader(io.BytesIO(out.getvalue()), validate_crcs=True)
+    summary = seeking.get_summary()
+    assert summary is not None
+    kinds = [i.compression for i in summary.chunk_indexes]
+    assert kinds[0] == "" and kinds[-1] == compression  # noise plain, zeros compressed
+    for i in summary.chunk_indexes:
+        assert i.compression == "" or i.compressed_size <= (1 - MIN_SAVING) * i.uncompressed_size
+    for reader in (seeking, NonSeekingReader(io.BytesIO(out.getvalue()), validate_crcs=True)):
+        assert [m.data for _, _, m in reader.iter_messages()] == payloads
+
+
 def test_unknown_compression_is_refused() -> None:
     with pytest.raises(ValueError, match="unknown MCAP chunk compression"):
         McapRecordWriter(io.BytesIO(), compression="brotli")
