@@ -354,6 +354,17 @@ class _DetectWithCameraProcess:
     def __init__(self, detect: DetectStage) -> None:
         self.detect = detect
 
+    def prefetch(self, message: Any) -> Any:
+        """The detect stage's prefetch, for what is not made by the camera process."""
+        if message.topic == Topic.CAMERA_IMAGE:
+            return None
+        return self.detect.prefetch(message)
+
+    def on_prefetched(self, message: Any, prefetched: Any) -> Iterable[OutMessage]:
+        if message.topic == Topic.CAMERA_IMAGE:
+            return self.on_message(message)
+        return self.detect.on_prefetched(message, prefetched)
+
     def on_message(self, message: Any) -> Iterable[OutMessage]:
         pre = getattr(message, "precomputed", None)
         if message.topic == Topic.CAMERA_IMAGE and pre is not None:
@@ -449,11 +460,13 @@ def _run_chain_pipelined(
     queue_size: int = 16,
 ) -> None:
     """:func:`_run_chain` on two threads: ``stages[:split]`` (with the source: reading, decoding, the RAD cube)
-    feed ``stages[split:]`` (detection, matching, solving) through a bounded queue.
+    feed ``stages[split:]`` (detection, matching, solving) through a bounded queue.  When the first stage of
+    the second half is a :class:`~radlog.logio.stage.PrefetchingProcessor` (the detect stage), a third thread
+    runs its ``prefetch`` (decoding, the detectors) between the two.
 
-    The heavy work of both halves (torch, OpenCV, numpy) runs outside the GIL, so the halves overlap on a
+    The heavy work of each thread (torch, OpenCV, numpy) runs outside the GIL, so they overlap on a
     multi-core CPU.  Messages reach the second half in exactly the order :func:`_run_chain` gives them, so the
-    results are the same.  An error on either side stops both and is raised here; so is Ctrl-C.
+    results are the same.  An error on any side stops all and is raised here; so is Ctrl-C.
     """
     import queue
     import threading
@@ -461,11 +474,13 @@ def _run_chain_pipelined(
     q: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
     stop = threading.Event()
     head, tail = stages[:split], stages[split:]
+    first = tail[0] if tail else None
+    prefetch = getattr(first.processor, "prefetch", None) if first is not None else None
 
-    def put(item: Any) -> None:
+    def put(target: queue.Queue[Any], item: Any) -> None:
         while not stop.is_set():
             try:
-                q.put(item, timeout=0.1)
+                target.put(item, timeout=0.1)
                 return
             except queue.Full:
                 continue
@@ -484,38 +499,67 @@ def _run_chain_pipelined(
                 if progress is not None and m.topic == Topic.RADAR_ADC:
                     progress.advance()
                 if batch:
-                    put(list(batch))
+                    put(q, list(batch))
                     batch.clear()
             for level, st in enumerate(head):
                 _push_from(level + 1, _mem(st.processor.finish()), head, collect)
             if batch:
-                put(list(batch))
-            put(_END)
+                put(q, list(batch))
+            put(q, _END)
         except BaseException as err:  # handed to the consumer, which raises it
-            put(_Failed(err))
+            put(q, _Failed(err))
 
+    workers = [threading.Thread(target=produce, name="radlog-calibrate-front", daemon=True)]
+    out_q = q
+    if first is not None and callable(prefetch):
+        out_q = queue.Queue(maxsize=queue_size)
+        consumes = first.consumes
+
+        def prefetch_all() -> None:
+            while not stop.is_set():
+                try:
+                    item = q.get(timeout=0.1)
+                except queue.Empty:
+                    continue
+                if item is _END or isinstance(item, _Failed):
+                    put(out_q, item)
+                    return
+                try:
+                    put(out_q, [(m, prefetch(m) if m.topic in consumes else None) for m in item])
+                except BaseException as err:
+                    put(out_q, _Failed(err))
+                    return
+
+        workers.append(threading.Thread(target=prefetch_all, name="radlog-calibrate-prefetch", daemon=True))
     keep = _keeper(sink)
-    worker = threading.Thread(target=produce, name="radlog-calibrate-front", daemon=True)
-    worker.start()
+    for w in workers:
+        w.start()
     try:
         while True:
             try:
-                item = q.get(timeout=0.5)
+                item = out_q.get(timeout=0.5)
             except queue.Empty:
-                if not worker.is_alive():
-                    raise CalibrationError("the reading thread of calibrate stopped without a result") from None
+                if not all(w.is_alive() for w in workers):
+                    raise CalibrationError("a reading thread of calibrate stopped without a result") from None
                 continue
             if item is _END:
                 break
             if isinstance(item, _Failed):
                 raise item.error
-            for m in item:
-                _push_from(0, [m], tail, keep)
+            if out_q is q:
+                for m in item:
+                    _push_from(0, [m], tail, keep)
+                continue
+            for m, pre in item:  # the first tail stage's work on m was begun by the prefetch thread
+                _push_from(1, [m], tail, keep)
+                if m.topic in tail[0].consumes:
+                    _push_from(1, _mem(tail[0].processor.on_prefetched(m, pre)), tail, keep)
         for level, st in enumerate(tail):
             _push_from(level + 1, _mem(st.processor.finish()), tail, keep)
     finally:
         stop.set()
-        worker.join(timeout=5.0)
+        for w in workers:
+            w.join(timeout=5.0)
 
 
 def _push_from(level: int, msgs: Iterable[MemMessage], stages: list[ChainStage], sink: Any | None) -> None:

@@ -420,6 +420,13 @@ class DetectStage:
             found: Any = self._yolo.predict([power], [pools[group]])[0]
         else:
             found = detect_cube(power, range_m, azimuth_sin, velocity_mps, self.config.cfar, elevation_rad=elevation)
+            if self.config.radar_features != "none" and found.count:
+                from radlog.models.radar_features import FeatureGeometry, doppler_pooled
+
+                feats = self._features  # None until the main thread loads them: then the shipped crop size
+                crop = feats.geo.crop_size if feats is not None else FeatureGeometry().crop_size
+                group = max(power.shape[2] // crop, 1)
+                pools[group] = doppler_pooled(power, group)  # the crops' pooling, here rather than after
         return _CubeWork(msg, power, elevation, range_m, azimuth_sin, velocity_mps, pools, found)
 
     def _radar_objects(self, work: _CubeWork) -> tuple[RadarObjects, str, str]:
