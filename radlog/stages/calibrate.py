@@ -21,7 +21,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, NamedTuple, cast
+from typing import Any, NamedTuple
 
 from radlog.errors import CalibrationError, ConfigError, InputError
 from radlog.logio.stage import OutMessage
@@ -196,7 +196,8 @@ def camera_messages(config: IngestConfig, camera: Any, intrinsics: Any) -> Itera
         yield cf.t_ns, 3, k, MemMessage(Topic.CAMERA_IMAGE, cf.t_ns, img)
 
 
-#: Messages of the camera process's batches (one pipe message each) and batches held ahead of the chain.
+#: Messages of the camera process's batches (one pipe message each) and batches held ahead of the chain
+#: (:mod:`radlog.stages.camera_process` is the child's side).
 CAMERA_BATCH: int = 4
 CAMERA_QUEUE: int = 16
 
@@ -204,51 +205,6 @@ CAMERA_QUEUE: int = 16
 def camera_process_wanted(detect: DetectStageConfig) -> bool:
     """Whether calibrate's camera half is worth a process of its own: a camera detector that runs a network."""
     return detect.camera_detector not in ("none",) and not detect.camera_detector.startswith("import:")
-
-
-def _camera_process_main(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: Any) -> None:
-    """The camera process: the capture's camera messages and the detect stage's outputs for each, sent in batches.
-
-    Each record is ``(t_ns, order, index, topic, payload, outs)``: the serialised message and, for an image,
-    the serialised detect outputs ``[(topic, log_time_ns, payload)]``.  The stream ends with ``("end",)`` or, on
-    an error, ``("error", class name, message)``.  Ctrl-C is the parent's to handle (it ends this process).
-    """
-    import signal
-    from dataclasses import replace
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        from radlog.radar.dsp import import_torch
-
-        import_torch()
-        from radlog.logio.stage import _read_ahead
-        from radlog.stages.detect import DetectStage
-
-        stage = DetectStage(replace(detect, radar_detector="none"), source)
-        camera, intrinsics = _camera_source(ingest)
-
-        def prefetched() -> Iterator[tuple[int, int, int, MemMessage, Any]]:
-            for t_ns, order, k, m in camera_messages(ingest, camera, intrinsics):
-                yield t_ns, order, k, m, (stage.prefetch(cast(Any, m)) if m.topic == Topic.CAMERA_IMAGE else None)
-
-        batch: list[Any] = []
-        for t_ns, order, k, m, pre in _read_ahead(prefetched(), 2):  # decode + detector | embedding + messages
-            outs = [] if m.topic != Topic.CAMERA_IMAGE else list(stage.on_prefetched(cast(Any, m), pre))
-            enc = [(o.topic, o.log_time_ns, o.message.SerializeToString()) for o in outs]
-            batch.append((t_ns, order, k, m.topic, m.message.SerializeToString(), enc))
-            if len(batch) >= CAMERA_BATCH:
-                conn.send(batch)
-                batch = []
-        stage.finish()
-        conn.send(batch)
-        conn.send(("end",))
-    except BaseException as err:  # handed to the parent, which raises it
-        try:
-            conn.send(("error", type(err).__name__, str(err)))
-        except (OSError, ValueError):  # the parent has gone
-            pass
-    finally:
-        conn.close()
 
 
 class CameraProcess:
@@ -262,20 +218,37 @@ class CameraProcess:
     """
 
     def __init__(self, ingest: IngestConfig, detect: DetectStageConfig, source: str) -> None:
-        import multiprocessing
+        import os
+        import pickle
         import queue
+        import subprocess
         import threading
+        from multiprocessing.connection import Connection
 
-        ctx = multiprocessing.get_context("spawn")  # not fork: this process may run threads (torch, the chain)
-        self._conn, child_conn = ctx.Pipe(duplex=False)
-        self._proc = ctx.Process(
-            target=_camera_process_main,
-            args=(ingest, detect, source, child_conn),
-            name="radlog-calibrate-camera",
-            daemon=True,
-        )
-        self._proc.start()
-        child_conn.close()
+        # A fresh interpreter (python -m radlog.stages.camera_process), not multiprocessing's fork (this process
+        # runs threads) or spawn (which re-runs the caller's main module: a script without a __main__ guard).
+        read_fd, write_fd = os.pipe()
+        try:
+            self._proc = subprocess.Popen(
+                [sys.executable, "-m", "radlog.stages.camera_process", str(write_fd)],
+                stdin=subprocess.PIPE,
+                stdout=subprocess.DEVNULL,
+                pass_fds=(write_fd,),
+            )
+        except BaseException:
+            os.close(read_fd)
+            raise
+        finally:
+            os.close(write_fd)
+        self._conn = Connection(read_fd, writable=False)
+        stdin = self._proc.stdin
+        if stdin is None:  # not with stdin=PIPE
+            raise CalibrationError("calibrate's camera process has no input pipe")
+        try:
+            stdin.write(pickle.dumps((ingest, detect, source)))
+            stdin.close()
+        except OSError:  # the child died at once: its end of the pipe reports it
+            pass
         self._queue: queue.Queue[Any] = queue.Queue(maxsize=CAMERA_QUEUE)
         self._stop = threading.Event()
         self._drain = threading.Thread(target=self._pump, name="radlog-calibrate-camera-pipe", daemon=True)
@@ -313,10 +286,16 @@ class CameraProcess:
 
     def close(self) -> None:
         """End the child (at once if it is still running) and the pipe."""
+        import subprocess
+
         self._stop.set()
-        if self._proc.is_alive():
+        if self._proc.poll() is None:
             self._proc.terminate()
-        self._proc.join(timeout=5.0)
+        try:
+            self._proc.wait(timeout=5.0)
+        except subprocess.TimeoutExpired:
+            self._proc.kill()
+            self._proc.wait()
         self._conn.close()
         self._drain.join(timeout=1.0)
 

@@ -294,6 +294,37 @@ def test_simulate_interrupted_leaves_no_half_capture(chain: Chain, tmp_path: Pat
     assert leftovers(tmp_path) == []
 
 
+@pytest.mark.parametrize(
+    ("sig", "code", "word"), [(signal.SIGTERM, 143, "terminated"), (signal.SIGINT, 130, "interrupted")]
+)
+def test_calibrate_interrupted_ends_its_camera_process(
+    chain: Chain, tmp_path: Path, sig: int, code: int, word: str
+) -> None:
+    """calibrate's camera child process (radlog.stages.camera_process) is ended with it; nothing is left behind."""
+    import psutil
+
+    args = ["calibrate", str(chain.cap), "--json", str(tmp_path / "x.json"), "-o", str(tmp_path / "x.mcap")]
+    proc = _popen(chain, *args, stdin=subprocess.DEVNULL)
+    children: list[psutil.Process] = []
+
+    def child_started() -> bool:
+        try:
+            children[:] = psutil.Process(proc.pid).children(recursive=True)
+            return any("radlog.stages.camera_process" in " ".join(c.cmdline()) for c in children)
+        except psutil.Error:  # a process that is just starting or ending
+            return False
+
+    _wait_for(child_started, proc)
+    proc.send_signal(sig)
+    rc, err = _finish(proc)
+    assert rc == code, err
+    assert err.strip().splitlines()[-1] == f"radlog: {word}"
+    assert "Traceback" not in err
+    _, alive = psutil.wait_procs(children, timeout=10)
+    assert alive == []
+    assert leftovers(tmp_path) == []
+
+
 # ----- truncated and corrupted inputs ----------------------------------------------------------------------------
 
 # stage command, its input, extra args
