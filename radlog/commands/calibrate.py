@@ -48,7 +48,8 @@ def calibrate(
         int,
         typer.Option(
             "--threads",
-            help="2: reading + RAD and detection + matching + solving on two threads (same result); 1: one.",
+            help="2: reading + RAD, the detectors, and features + matching + solving pipelined on three threads "
+            "(same result); 1: one thread.",
         ),
     ] = 2,
     camera_process: Annotated[

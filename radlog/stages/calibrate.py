@@ -64,8 +64,9 @@ class CalibrateConfig:
     solve: SolveStageConfig = field(default_factory=default_solve_config)
     """Solver (batch or online); by default every matched pair is used (:func:`default_solve_config`)."""
     threads: int = 2
-    """Pipeline threads: 2 runs reading + RAD on one thread and detection + matching + solving on another (same
-    results; the Python-level work of both halves shares the interpreter lock); 1 runs the chain on one thread."""
+    """2: the pipelined chain — reading + RAD, the detectors (the detect stage's prefetch) and features + matching
+    + solving on three threads (same results; their Python-level work shares the interpreter lock); 1: the chain
+    on one thread."""
     camera_process: bool = True
     """Run the camera half of detect (reading and decoding the images, the camera detector, the crop embedding)
     in a child process (:class:`CameraProcess`; same results), when the camera detector runs a network."""

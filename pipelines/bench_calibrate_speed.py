@@ -1,0 +1,84 @@
+"""Benchmark: the wall time of ``radlog calibrate`` on a capture, in its thread / process layouts, side by side.
+
+Runs the CLI as a user does (``radlog calibrate CAPTURE --json X``, a fresh process each time, model loading
+included), alternating the layouts ``--rounds`` times so that they share the machine's state, and reports each
+layout's median wall time and its ratio to the one-thread, one-process chain (the reference: the stages one
+after another, as the piped chain runs them).  The extrinsic of every run must be the same (the layouts only
+move work between threads and processes); the script exits 1 if it is not.
+
+    python pipelines/bench_calibrate_speed.py CAPTURE_DIR [--rounds 3] [--json out.json]
+
+A capture: ``radlog simulate --scenario parking-lot --seed 0 --seconds 60 CAPTURE_DIR`` (the issue's 60 s of
+30 fps data; keep its labels out of calibrate: they are not read).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+#: name -> extra calibrate arguments
+LAYOUTS: dict[str, list[str]] = {
+    "1 thread": ["--threads", "1", "--no-camera-process"],
+    "3 threads": ["--threads", "2", "--no-camera-process"],
+    "3 threads + camera process (default)": [],
+}
+REFERENCE = "1 thread"
+
+
+def run_once(capture: Path, extra: list[str], json_path: Path) -> float:
+    """Wall time (s) of one ``radlog calibrate`` run."""
+    cmd = [sys.executable, "-m", "radlog", "calibrate", str(capture), "--json", str(json_path), "-q", *extra]
+    t0 = time.perf_counter()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=dict(os.environ, RADLOG_QUIET="1"), check=False)
+    wall = time.perf_counter() - t0
+    if proc.returncode != 0:
+        raise SystemExit(f"calibrate {' '.join(extra)} failed ({proc.returncode}): {proc.stderr.strip()[-500:]}")
+    return wall
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("capture", type=Path, help="capture directory")
+    ap.add_argument("--rounds", type=int, default=3, help="runs of each layout (alternating)")
+    ap.add_argument("--json", default="", help="also write the results here")
+    args = ap.parse_args()
+    if not args.capture.is_dir():
+        print(f"{args.capture}: not a capture directory", file=sys.stderr)
+        return 2
+    walls: dict[str, list[float]] = {name: [] for name in LAYOUTS}
+    results: dict[str, list[dict[str, object]]] = {name: [] for name in LAYOUTS}
+    with tempfile.TemporaryDirectory() as d:
+        for k in range(args.rounds):
+            for i, (name, extra) in enumerate(LAYOUTS.items()):
+                out = Path(d) / f"{i}-{k}.json"
+                walls[name].append(run_once(args.capture, extra, out))
+                ext = json.loads(out.read_text())
+                results[name].append({"R": ext["rotation_matrix"], "t": ext["translation_m"]})
+                print(f"round {k + 1}: {name}: {walls[name][-1]:.1f} s", file=sys.stderr)
+    same = all(r == results[REFERENCE][0] for rs in results.values() for r in rs)
+    ref = statistics.median(walls[REFERENCE])
+    report = {
+        "capture": str(args.capture),
+        "rounds": args.rounds,
+        "median_wall_s": {name: statistics.median(w) for name, w in walls.items()},
+        "wall_s": walls,
+        "ratio_to_one_thread": {name: statistics.median(w) / ref for name, w in walls.items()},
+        "same_extrinsic": same,
+        "cpu_count": os.cpu_count(),
+    }
+    print(json.dumps(report, indent=2))
+    if args.json:
+        Path(args.json).write_text(json.dumps(report, indent=2))
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
