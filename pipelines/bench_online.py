@@ -13,11 +13,33 @@ beside ``X.parquet``.  For each case the detection blocks of
   time, s; the target is ≤ 10 s for a 0.5° jump) and the error of the estimated change time;
 * the noise scale ``ĉ`` the test settled on, and the blocks tested / skipped.
 
+``--plant DEG`` instead plants mount jumps of DEG into the stable stretches of the real pairs (trials of
+:func:`plant_case`: radar yaw and pitch, every ``--plant-every`` s, each seeing ``--plant-lead`` s before its
+jump) and reports how many were found within 10 s and how many trials alarmed before their jump.
+
 Usage::
 
     python pipelines/bench_online.py /tmp/s2/online/decal3001:/tmp/s2/online/decal3001.chain.mcap \\
         /tmp/s2/online/street2001:/tmp/s2/online/street2001.chain.mcap [--json out.json] [--trace] \\
-        [--block 2.5 --test rotation --drift 6 --threshold 12 --cap 7 --reference-blocks 8]
+        [--reference nominal] [--statistic cusum] [--glr-threshold 24] [--debias] [--no-sigmas] \\
+        [--plant 1.0 --plant-lead 60 --plant-every 10]
+
+``--reference nominal`` takes the capture's ground-truth mount before the jump as the user's nominal
+extrinsic (what a /tf_static or ``--nominal`` file gives ``radlog solve``); ground truth serves nothing else
+but scoring.
+
+How the logs of the figures in ``radlog/calib/online.py`` were made (nice -n 10; hours of CPU on 2 cores)::
+
+    radlog simulate --scenario decalibration --seconds 60 --seed 3004 --decal-time 35 \\
+        --decal-rotation 0.2,-0.3,0.35 --decal-translation 0,0,0 -q decal3004          # 2 min
+    radlog calibrate decal3004 --json decal3004.extrinsic.json -o decal3004.chain.mcap  # 5 min
+    # 10 stable street minutes, cheap: camera and radar at 10 Hz (frameCfg periodicity 100 ms in a copy of
+    # the default radar.cfg), the built-in camera detector's 1280x720
+    radlog simulate --scenario street --seconds 600 --seed 2101 --fps 10 --radar-config radar10hz.cfg street2101
+    radlog calibrate street2101 --json street2101.extrinsic.json -o street2101.chain.mcap  # 8 min
+    python pipelines/bench_online.py street2101:street2101.chain.mcap --write-pairs pairs  # then use the parquet
+    python pipelines/bench_online.py street2101:pairs/street2101.pairs.parquet [--reference nominal]
+    python pipelines/bench_online.py street2101:pairs/street2101.pairs.parquet --plant 1 --plant-lead 60
 
 ``--write-pairs DIR`` also writes each case's pairs table (``DIR/<capture>.pairs.parquet``), for
 ``radlog solve --pairs … --intrinsics CAPTURE_DIR/camera.yaml --online``.
@@ -61,7 +83,7 @@ def load_pairs(path: Path) -> tuple[Any, Any]:
 def bench_case(capture: Path | None, pairs_path: Path, args: argparse.Namespace) -> dict[str, Any]:
     import numpy as np
 
-    from radlog.calib.online import OnlineConfig, PoseEstimate, detect_changes
+    from radlog.calib.online import PoseEstimate, detect_changes
     from radlog.calib.pairs_table import pairs_arrays, write_pairs
     from radlog.stages.calibrate import default_solve_config
     from radlog.vision.intrinsics import load_intrinsics
@@ -84,6 +106,33 @@ def bench_case(capture: Path | None, pairs_path: Path, args: argparse.Namespace)
     track_ids = None
     if "camera_object_id" in df.columns and not args.no_tracks:
         track_ids = df["camera_object_id"].fill_null(-1).to_numpy().astype(np.int64)[keep]
+    cfg = online_config(args)
+    nominal = None
+    if cfg.reference == "nominal":  # the true mount before any jump stands in for a /tf_static
+        if not gt:
+            raise SystemExit(f"{pairs_path}: --reference nominal needs the capture's ground_truth.json")
+        nominal = PoseEstimate(
+            int(t_ns.min()), np.asarray(gt["rotation_matrix"]), np.asarray(gt["translation_m"]), np.zeros((6, 6))
+        )
+    solver = default_solve_config().solver
+    sigmas = None if (args.no_sigmas or a.sigmas is None) else a.sigmas[keep]
+    if args.plant is not None:
+        decal = gt.get("decalibration")
+        t_a, t_b = int(t_ns.min()), int(t_ns.max()) + 1
+        segments = [(t_a, int(decal["t_ns"])), (int(decal["t_ns"]) + round(2.5e9), t_b)] if decal else [(t_a, t_b)]
+        if nominal is not None and decal:  # after the jump the nominal is wrong: plant before it only
+            segments = segments[:1]
+        return plant_case(name, t_ns, pts, uv, sigmas, track_ids, segments, intr, solver, cfg, nominal, args)
+    start = time.monotonic()
+    blocks = detect_changes(t_ns, pts, uv, intr, solver, cfg, nominal=nominal, track_ids=track_ids, sigmas=sigmas)
+    wall_s = time.monotonic() - start
+    return score_case(name, gt, cfg, t_ns, blocks, wall_s, args.trace)
+
+
+def online_config(args: argparse.Namespace) -> Any:
+    """The OnlineConfig of the command line (defaults where an option is not given)."""
+    from radlog.calib.online import OnlineConfig
+
     cfg = OnlineConfig()
     overrides = {
         "detect_block_s": args.block,
@@ -94,23 +143,28 @@ def bench_case(capture: Path | None, pairs_path: Path, args: argparse.Namespace)
         "reference_blocks": args.reference_blocks,
         "min_block_pairs": args.min_block_pairs,
         "reference": args.reference,
+        "statistic": args.statistic,
+        "glr_blocks": args.glr_blocks,
+        "glr_threshold": args.glr_threshold,
+        "glr_cap": args.glr_cap,
+        "glr_in_control": args.glr_in_control,
+        "track_debias": False if args.no_debias else (True if args.debias else None),
+        "base_collinearity_ratio": args.base_collinearity,
     }
     cfg = replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
     if args.no_cap:
         cfg = replace(cfg, cusum_cap=None)
     if args.no_self_normalise:
         cfg = replace(cfg, self_normalise=False)
-    nominal = None
-    if cfg.reference == "nominal":  # the true mount before any jump stands in for a /tf_static
-        if not gt:
-            raise SystemExit(f"{pairs_path}: --reference nominal needs the capture's ground_truth.json")
-        nominal = PoseEstimate(
-            int(t_ns.min()), np.asarray(gt["rotation_matrix"]), np.asarray(gt["translation_m"]), np.zeros((6, 6))
-        )
-    solver = default_solve_config().solver
-    start = time.monotonic()
-    blocks = detect_changes(t_ns, pts, uv, intr, solver, cfg, nominal=nominal, track_ids=track_ids)
-    wall_s = time.monotonic() - start
+    return cfg
+
+
+def score_case(
+    name: str, gt: dict[str, Any], cfg: Any, t_ns: Any, blocks: list[Any], wall_s: float, trace: bool
+) -> dict[str, Any]:
+    """False alarms, detection delay and change-time error of one run of the test (module docstring)."""
+    import numpy as np
+
     decal = gt.get("decalibration")
     jump_ns = int(decal["t_ns"]) if decal else None
     tested = [b for b in blocks if b.status is not None and np.isfinite(b.status.d2)]
@@ -145,7 +199,7 @@ def bench_case(capture: Path | None, pairs_path: Path, args: argparse.Namespace)
         else:
             res["delay_s"] = None
         res["detected_within_10s"] = res["delay_s"] is not None and res["delay_s"] <= 10.0
-    if args.trace:
+    if trace:
         for b in blocks:
             s = b.status
             rel = (b.end_ns - t_first) * 1e-9
@@ -157,6 +211,99 @@ def bench_case(capture: Path | None, pairs_path: Path, args: argparse.Namespace)
                     f"rot={s.deviation_rotation_deg:6.3f}deg c={s.scale:6.2f}{' ALARM' if s.alarm else ''}",
                     file=sys.stderr,
                 )
+    return res
+
+
+def plant_case(
+    name: str,
+    t_ns: Any,
+    pts: Any,
+    uv: Any,
+    sigmas: Any,
+    track_ids: Any,
+    segments: list[tuple[int, int]],
+    intr: Any,
+    solver: Any,
+    cfg: Any,
+    nominal: Any,
+    args: argparse.Namespace,
+) -> dict[str, Any]:
+    """Planted jumps on the stable part of real-chain pairs (``--plant DEG``).
+
+    A mount rotation ``δ`` (radar frame) moves every radar point the camera sees to ``exp(δ) p`` in the old
+    mount's radar frame, so rotating the radar points after a time ``T`` by ``exp(δ)`` is that jump, with the
+    chain's own noise and mismatches — no ground truth needed.  ``segments``: the stable stretches ``[(start_ns,
+    end_ns)]`` (a decalibration capture: before and after its jump).  Trials: ``T`` every ``--plant-every`` s from
+    ``--plant-lead`` s after a segment's start to 15 s before its end; each trial sees the pairs from ``T − lead``
+    to ``T + 15 s``; axes radar yaw (about z) and pitch (about x), signs alternating.
+    """
+    import numpy as np
+
+    from radlog.calib.online import detect_changes
+    from radlog.geometry.se3 import rotvec_to_matrix
+
+    rad = np.radians(args.plant)
+    axes = {"yaw": np.array([0.0, 0.0, 1.0]), "pitch": np.array([1.0, 0.0, 0.0])}
+    lead, horizon = round(args.plant_lead * 1e9), round(15e9)
+    t0 = int(t_ns.min())
+    trials: list[dict[str, Any]] = []
+    k = 0
+    jumps = [tj for a, b in segments for tj in range(a + lead, b - horizon + 1, round(args.plant_every * 1e9))]
+    for t_jump in jumps:
+        seg_start = max(a for a, _b in segments if a <= t_jump)
+        for axis_name, axis in axes.items():
+            sign = 1.0 if k % 2 == 0 else -1.0
+            k += 1
+            sel = np.flatnonzero((t_ns >= max(t_jump - lead, seg_start)) & (t_ns < t_jump + horizon))
+            p = pts[sel].copy()
+            after = t_ns[sel] >= t_jump
+            z_nan = np.isnan(p[:, 2])
+            rot = rotvec_to_matrix(sign * rad * axis)
+            q = np.where(z_nan[:, None], np.column_stack([p[:, :2], np.zeros(len(p))]), p)
+            q[after] = q[after] @ rot.T
+            q[z_nan, 2] = np.nan  # no elevation stays unmeasured (a yaw keeps z = 0; pitch needs elevation)
+            blocks = detect_changes(
+                t_ns[sel],
+                q,
+                uv[sel],
+                intr,
+                solver,
+                cfg,
+                nominal=nominal,
+                track_ids=None if track_ids is None else track_ids[sel],
+                sigmas=None if sigmas is None else sigmas[sel],
+            )
+            alarms = [b for b in blocks if b.status is not None and b.status.alarm]
+            early = [b for b in alarms if b.end_ns <= t_jump]
+            late = [b for b in alarms if b.end_ns > t_jump]
+            delay = round((late[0].end_ns - t_jump) * 1e-9, 2) if late else None
+            trials.append(
+                {
+                    "t_s": round((t_jump - t0) * 1e-9, 1),
+                    "axis": axis_name,
+                    "sign": sign,
+                    "early": len(early),
+                    "delay_s": delay,
+                }
+            )
+    n = len(trials)
+    det10 = [tr for tr in trials if tr["delay_s"] is not None and tr["delay_s"] <= 10.0]
+    res: dict[str, Any] = {
+        "case": name,
+        "planted_deg": args.plant,
+        "trials": n,
+        "detected_within_10s": len(det10),
+        "detected_within_15s": sum(1 for tr in trials if tr["delay_s"] is not None),
+        "trials_with_alarm_before_jump": sum(1 for tr in trials if tr["early"]),
+        "by_axis": {
+            ax: f"{sum(1 for tr in det10 if tr['axis'] == ax)}/{sum(1 for tr in trials if tr['axis'] == ax)}"
+            for ax in axes
+        },
+        "median_delay_s": float(np.median([tr["delay_s"] for tr in det10])) if det10 else None,
+    }
+    if args.trace:
+        for tr in trials:
+            print(f"  {tr}", file=sys.stderr)
     return res
 
 
@@ -177,7 +324,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-self-normalise", action="store_true")
     ap.add_argument("--no-tracks", action="store_true", help="ignore camera_object_id (no track debiasing)")
     ap.add_argument("--reference-blocks", type=int)
+    ap.add_argument("--statistic", choices=("glr", "cusum"))
+    ap.add_argument("--glr-blocks", type=int)
+    ap.add_argument("--glr-threshold", type=float)
+    ap.add_argument("--glr-cap", type=float)
+    ap.add_argument("--glr-in-control", type=float)
+    ap.add_argument("--base-collinearity", type=float, help="collinearity limit of the running base solve")
+    ap.add_argument("--debias", action="store_true", help="track debiasing (camera_object_id) on")
+    ap.add_argument("--no-debias", action="store_true", help="no track debiasing (track ids ignored by the test)")
+    ap.add_argument("--no-sigmas", action="store_true", help="ignore the pairs' sigma_* columns (noise model only)")
     ap.add_argument("--min-block-pairs", type=int)
+    ap.add_argument("--plant", type=float, metavar="DEG", help="plant jumps of DEG into the stable part (trials)")
+    ap.add_argument("--plant-every", type=float, default=10.0, help="spacing of the planted jump times (s)")
+    ap.add_argument("--plant-lead", type=float, default=30.0, help="stable time each trial sees before its jump")
     args = ap.parse_args(argv)
     results = []
     for case in args.cases:
@@ -185,6 +344,17 @@ def main(argv: list[str] | None = None) -> int:
         res = bench_case(Path(cap), Path(pairs), args) if sep else bench_case(None, Path(cap), args)
         results.append(res)
         print(json.dumps(res))
+    if args.plant is not None:
+        n = sum(r["trials"] for r in results)
+        det = sum(r["detected_within_10s"] for r in results)
+        early = sum(r["trials_with_alarm_before_jump"] for r in results)
+        print(
+            f"planted {args.plant} deg: {det}/{n} detected within 10 s; {early} trial(s) alarmed before the jump",
+            file=sys.stderr,
+        )
+        if args.json:
+            Path(args.json).write_text(json.dumps(results, indent=2))
+        return 0
     fa = sum(r["false_alarms"] for r in results)
     stable_min = sum(r["stable_s_tested"] for r in results) / 60.0
     decal = [r for r in results if "delay_s" in r]

@@ -22,33 +22,52 @@ Block estimates (``test``):
 
 Real pairs are not the independent Gaussian pairs the noise model describes: outliers come in bursts, and the
 same object is tracked over many frames, so its error (the box centre is not the radar's scattering centre)
-is shared by all its pairs and persists over blocks.  The plain χ² CUSUM on them raised false alarms on
-stable logs.  What makes the test robust:
+is shared by all its pairs and persists over blocks.  What keeps the test honest on them:
 
-* **track debiasing** (``track_debias``, when the pairs carry their camera track): each pair's pixel is
-  corrected by its track's bias — the track's block-median residuals at the base pose over the earlier
-  in-control blocks, pair-weighted and exponentially forgotten (memory ``track_memory_s``), frozen while the
-  CUSUM is above 0 — so a block
-  measures how the *same* objects moved in the image; pairs of tracks not seen before are left out;
+* **per-pair sigmas**: the blocks (and the base solve) weight each pair by its own 1σ (the pairs table's
+  ``sigma_*`` columns, from the matcher's point model: a car's box centre scatters ten times a person's);
 * **per-axis self-normalisation**: ``d²_k = ξ_kᵀ (D (Σ_k + Σ_ref) D)⁻¹ ξ_k`` with
   ``D = diag(√ĉ_j)``, ``ĉ_j ≥ 1`` the robust scale (:func:`robust_axis_scales`) of ``ξ_kj² / Σ_k,jj`` over the
   blocks seen in control
-  (the reference blocks about their mean, leave-one-out corrected, then every block tested while the CUSUM
-  was at 0): the data, not the noise model, sets the scale of each axis (outlier blocks are clipped);
-* **clipped CUSUM**: ``S_k = max(0, S_{k−1} + min(d²_k, κ + c) − κ)`` (``κ = cusum_drift``,
-  ``c = cusum_cap``) raises an alarm when ``S_k > h`` (``h = cusum_threshold``); with ``c < h`` no single block
-  (a burst of mismatches, one badly tracked object) can raise an alarm: a change must persist over
-  ``⌈h / c⌉`` blocks or more;
+  (the reference blocks about their median, leave-one-out corrected, then every block tested while in control):
+  the data, not the noise model, sets the scale of each axis (outlier blocks are clipped);
+* **the statistic** (``statistic``):
+
+  - ``glr`` (default): ``G_k = max_m G_{k,m}``, the likelihood ratio of one shift common to the latest ``m ≤
+    glr_blocks`` blocks, ``G_{k,m} = zᵀ (F_m (A⁻¹ + Σ_ref) F_m)⁻¹ z`` with ``A = Σ I_j``, ``z = A⁻¹ Σ I_j x_j``
+    (each block's ``x_j`` clipped to ``d² ≤ glr_cap · h``, so that no single block can raise an alarm), and
+    ``F_m = diag(√f_m)``: the **window scales**, how much more the mean of ``m`` consecutive in-control blocks
+    scatters than independent blocks would (blocks that share objects are correlated; taken as independent,
+    a window of 4 real blocks claims twice the precision it has), robust scales of the in-control windows,
+    shrunk towards 1.  An alarm when ``G_k > h`` (``glr_threshold``); in control while ``G_k`` is at most the
+    95 % point of χ²; the change time is the start of the window that fired;
+  - ``cusum``: ``S_k = max(0, S_{k−1} + min(d²_k, κ + c) − κ)`` (``κ = cusum_drift``, ``c = cusum_cap``), an
+    alarm when ``S_k > h`` (``cusum_threshold``); in control while ``S = 0``; the change time is the end of
+    the last block at which ``S`` was 0;
+* **track debiasing** (``track_debias``, off by default; with the pairs' camera tracks): each pair's pixel is
+  corrected by its track's bias — the track's block-median residuals at the base pose over the earlier
+  in-control blocks, pair-weighted and exponentially forgotten (memory ``track_memory_s``), frozen while out of
+  control — and pairs of tracks not seen before are left out.  On the real chain it does not pay: the box-centre
+  error of a track wanders within seconds (a person's, a car's as it turns), so the bias barely lowers a
+  block's scatter, while leaving out new tracks starves the test (on 10 minutes of street, 4 of 240 blocks were
+  tested) and the biases learnt after a jump absorb it;
 * blocks with fewer than ``min_block_pairs`` pairs (or inliers) are skipped;
-* the change time is estimated as the end of the last block at which ``S`` was still 0.
+* the running reference's base is solved with a relaxed collinearity limit (``base_collinearity_ratio``): on a
+  street every object sits on one image row, the solver refuses the pose, and the test would never start.
+
+What the test reaches on the real chain (``pipelines/bench_online.py``, its docstring has the commands): no
+false alarm in 10 stable street minutes, against the running reference or a nominal; a planted jump of 1° is
+found within 10 s in about one trial in six, 2° in about one in three, 0.5° hardly ever.  A 0.5° jump is below
+what 10 s of these pairs hold: a 2.5 s block's rotation scatters by 0.3–0.5° about the truth (box centre ≠
+scattering centre, radar elevation noise), and consecutive blocks are correlated.
 
 Reference ``running``: the coordinate-wise median of the first ``reference_blocks`` blocks and then of the
-in-control blocks (those after which ``S = 0``) since the last alarm — robust to a wild block that claims a
+in-control blocks since the last alarm — robust to a wild block that claims a
 small covariance — with the pooled covariance ``(π/2) (Σ Σ_k⁻¹)⁻¹``; after an alarm it restarts from the
 blocks that start after the alarm.  Reference
 ``nominal``: a given extrinsic (e.g. the log's /tf_static), taken as exact (``Σ_ref = 0``) unless a covariance
 is given; ``ĉ`` comes from the first ``reference_blocks`` blocks' scatter about their own mean (those blocks
-are then tested in turn), the CUSUM is not reset, and an alarm is raised once per excursion above the
+are then tested in turn), the statistic is not reset, and an alarm is raised once per excursion above the
 threshold.
 
 ``decalibrated`` stays true from the first alarm on (the sensors are no longer where they were first found).
@@ -64,7 +83,7 @@ import numpy as np
 import numpy.typing as npt
 
 from radlog.errors import CalibrationError, InputError
-from radlog.geometry.pnp import ExtrinsicSolution, SolverConfig, solve_extrinsic
+from radlog.geometry.pnp import ExtrinsicSolution, PairSigmas, SolverConfig, solve_extrinsic
 from radlog.geometry.projection import (
     CameraModel,
     HasIntrinsics,
@@ -72,7 +91,11 @@ from radlog.geometry.projection import (
     project_radar_points,
     projection_jacobians,
 )
-from radlog.geometry.radar_noise import radar_point_covariance
+from radlog.geometry.radar_noise import (
+    radar_point_covariance,
+    spherical_covariance_to_cartesian,
+    spherical_from_cartesian,
+)
 from radlog.geometry.se3 import matrix_to_rotvec, rotvec_to_matrix
 
 FloatArray = npt.NDArray[np.float64]
@@ -80,6 +103,13 @@ IntArray = npt.NDArray[np.int64]
 
 Reference = Literal["running", "nominal"]
 TestKind = Literal["rotation", "pose"]
+Statistic = Literal["glr", "cusum"]
+
+#: GLR window scales f_m: the weight (in windows) of the prior f_m = 1 they are shrunk towards.
+_WINDOW_SCALE_PRIOR = 10.0
+
+#: GLR window scales f_m: the latest this many in-control windows of each length set them.
+_WINDOW_HISTORY = 120
 
 #: Median of the χ² distribution with 1 degree of freedom.
 _CHI2_1_MEDIAN = 0.4549364
@@ -107,6 +137,26 @@ class OnlineConfig:
     the noise scale ``ĉ``) before the test starts."""
     min_block_pairs: int = 20
     """Blocks with fewer pairs (or, for the rotation fit, inliers) than this are skipped."""
+    statistic: Statistic = "glr"
+    """``glr``: the windowed generalised likelihood ratio of a persistent shift (module docstring); ``cusum``:
+    the clipped CUSUM of the blocks' ``d²``."""
+    glr_blocks: int = 4
+    """GLR: the longest run of latest blocks tested for a common shift (4 blocks of 2.5 s: 10 s)."""
+    glr_threshold: float | None = None
+    """GLR: an alarm when ``G_k`` exceeds this (``G`` is χ² with ``dof`` degrees of freedom per window when
+    nothing changed); None = 24 for the rotation test (χ²₃ exceeds it with probability 2.5e-5), 31 for
+    ``pose`` (χ²₆, the same probability).  The margin real pairs need: on the 10 stable street minutes of
+    ``pipelines/bench_online.py`` ``G`` reached 18, on street-like synthetic streams (tests) 22–28."""
+    glr_cap: float | None = 0.5
+    """GLR: each block's ``d²`` is clipped at this fraction of the threshold (its deviation shrunk along
+    itself), so that no single block can raise an alarm.  None = no clipping."""
+    glr_window_scales: bool = True
+    """GLR (with ``self_normalise``): scale each window length's covariance by ``f_m``, how much more the means
+    of ``m`` consecutive in-control blocks scatter than independent blocks would (blocks that share objects
+    are correlated); False = blocks taken as independent."""
+    glr_in_control: float | None = None
+    """GLR: a block is in control (it joins the running reference and the noise scale, the track biases learn)
+    while ``G_k`` stays at or below this; None = the 95 % point of χ² (7.8 for 3 DOF, 12.6 for 6)."""
     cusum_drift: float = 6.0
     """κ: the CUSUM's allowance subtracted from each ``d²`` (χ²₃ has mean 3, χ²₆ mean 6)."""
     cusum_threshold: float = 12.0
@@ -120,12 +170,13 @@ class OnlineConfig:
     """Scale each block's covariance by ``max(1, χ²/dof)`` of its residuals."""
     fit_iterations: int = 10
     """Rotation fit: IRLS iterations at most."""
-    track_debias: bool = True
+    track_debias: bool = False
     """Rotation test with track ids (``camera_object_id``): subtract from each pair's pixel its track's bias —
     the residual at the base pose its track had in earlier in-control blocks (memory ``track_memory_s``;
-    nothing learns while the CUSUM is above 0, for at most ``reference_blocks`` blocks) — so that a block
+    nothing learns while out of control, for at most ``reference_blocks`` blocks) — so that a block
     measures how the same objects moved in the image, not where a new object's box centre happens to sit;
-    pairs of tracks not seen before are left out."""
+    pairs of tracks not seen before are left out.  Off by default: on the real chain it starves the test
+    (module docstring)."""
     track_memory_s: float = 20.0
     """Memory of the track biases (s): a bias is the pair-weighted mean of its track's block-median residuals,
     each block's weight decaying by ``exp(−block / memory)`` per block."""
@@ -135,6 +186,12 @@ class OnlineConfig:
     """Rotation fit: 1σ of a zero-mean Gaussian prior on each block's ``δω`` (deg).  A block of two or three
     objects barely sees the roll about the optical axis; unregularised, that direction wanders by tens of
     degrees and drags the others through the nonlinearity.  None = no prior."""
+
+    base_collinearity_ratio: float | None = 0.005
+    """Rotation test, running reference: the collinearity limit of the base solve (the solver's
+    ``min_collinearity_ratio``; None = the solver's).  On a street every object sits on one image row and the
+    base cannot be solved at the solver's limit; the rotation test needs only a consistent base, not a
+    well-determined translation."""
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.window_s) and self.window_s > 0):
@@ -161,11 +218,39 @@ class OnlineConfig:
             raise InputError("track_memory_s must be > 0 and track_min_pairs >= 1")
         if self.fit_prior_deg is not None and not (math.isfinite(self.fit_prior_deg) and self.fit_prior_deg > 0):
             raise InputError(f"fit_prior_deg must be > 0, got {self.fit_prior_deg}")
+        if self.base_collinearity_ratio is not None and not (
+            math.isfinite(self.base_collinearity_ratio) and self.base_collinearity_ratio >= 0
+        ):
+            raise InputError(f"base_collinearity_ratio must be >= 0, got {self.base_collinearity_ratio}")
+        if self.statistic not in ("glr", "cusum"):
+            raise InputError(f"--online-statistic must be 'glr' or 'cusum', got '{self.statistic}'")
+        if self.glr_blocks < 1:
+            raise InputError(f"glr_blocks must be >= 1, got {self.glr_blocks}")
+        if self.glr_threshold is not None and not (math.isfinite(self.glr_threshold) and self.glr_threshold > 0):
+            raise InputError(f"GLR threshold must be > 0, got {self.glr_threshold}")
+        if self.glr_cap is not None and not (math.isfinite(self.glr_cap) and self.glr_cap > 0):
+            raise InputError(f"GLR cap must be > 0, got {self.glr_cap}")
+        if not (math.isfinite(self.glr_level_in_control) and 0 <= self.glr_level_in_control < self.glr_level):
+            raise InputError("glr_in_control must be >= 0 and below the GLR threshold")
 
     @property
     def dof(self) -> int:
         """Degrees of freedom of the tested deviation (3 for ``rotation``, 6 for ``pose``)."""
         return 3 if self.test == "rotation" else 6
+
+    @property
+    def glr_level(self) -> float:
+        """The GLR alarm threshold in use (``glr_threshold`` or its default for ``dof``)."""
+        if self.glr_threshold is not None:
+            return self.glr_threshold
+        return 24.0 if self.dof == 3 else 31.0
+
+    @property
+    def glr_level_in_control(self) -> float:
+        """The GLR in-control level in use (``glr_in_control`` or the 95 % point of χ² with ``dof`` DOF)."""
+        if self.glr_in_control is not None:
+            return self.glr_in_control
+        return 7.81 if self.dof == 3 else 12.59
 
     @property
     def block_s(self) -> float:
@@ -191,7 +276,7 @@ class ChangeStatus(NamedTuple):
     """The test's state after one block."""
 
     statistic: float
-    """CUSUM value ``S_k`` after this block (0 before a reference exists)."""
+    """The test statistic after this block: the GLR ``G_k`` or the CUSUM ``S_k`` (0 before a reference exists)."""
     d2: float
     """Normalised squared deviation ``d²_k`` of this block from the reference (NaN without a reference)."""
     deviation_rotation_deg: float
@@ -262,12 +347,19 @@ def _axis_ratios(x: FloatArray, cov: FloatArray) -> FloatArray:
 
 
 def _pinv_sym(c: FloatArray) -> FloatArray:
-    return np.asarray(np.linalg.pinv(0.5 * (c + c.T), hermitian=True), dtype=np.float64)
+    """Inverse of a symmetric PSD matrix (Cholesky), its pseudo-inverse where singular (zero rows: no data)."""
+    s = 0.5 * (c + c.T)
+    try:
+        low_inv = np.linalg.inv(np.linalg.cholesky(s))
+        return np.asarray(low_inv.T @ low_inv, dtype=np.float64)
+    except np.linalg.LinAlgError:
+        return np.asarray(np.linalg.pinv(s, hermitian=True), dtype=np.float64)
 
 
 @dataclass
 class ChangeDetector:
-    """Clipped, self-normalised CUSUM on a sequence of block estimates (module docstring)."""
+    """Self-normalised change test (windowed GLR or clipped CUSUM) on a sequence of block estimates (module
+    docstring)."""
 
     config: OnlineConfig = field(default_factory=OnlineConfig)
     """Drift, threshold, cap, reference kind, tested degrees of freedom."""
@@ -292,6 +384,10 @@ class ChangeDetector:
         self._history: list[FloatArray] = []  # per-axis x_j² / Σ_jj of the blocks seen in control
         self._scales = np.ones(self.config.dof)
         self._scale_ready = False
+        self._window: list[tuple[int, FloatArray, FloatArray]] = []  # GLR: (t_ns, clipped x, information)
+        self._win_hist: dict[int, list[FloatArray]] = {}  # GLR: window length -> per-axis ratios in control
+        self._win_scales: dict[int, FloatArray] = {}  # GLR: window length -> f_m [D]
+        self._prev_t_ns: list[int] = []  # GLR: times of the latest tested blocks (one more than the window)
         self.epoch = 0
         """Number of restarts of the running reference (alarms); a caller holding a reference pose refreshes it
         when this changes."""
@@ -317,8 +413,15 @@ class ChangeDetector:
 
     @property
     def statistic(self) -> float:
-        """The CUSUM value ``S`` now."""
+        """The statistic now: the GLR ``G`` or the CUSUM ``S``."""
         return self._s
+
+    @property
+    def in_control(self) -> bool:
+        """True while nothing suggests a change (CUSUM at 0, GLR at or below ``glr_in_control``)."""
+        if self.config.statistic == "glr":
+            return self._s <= self.config.glr_level_in_control
+        return self._s == 0.0
 
     @property
     def scale(self) -> float:
@@ -380,6 +483,28 @@ class ChangeDetector:
             self._history.append(_axis_ratios(x - mean, np.asarray(b.covariance)[:d, :d]) * n / (n - 1))
         self._update_scale()
         self._scale_ready = True
+        if self.config.statistic == "glr" and self.config.self_normalise and self.config.glr_window_scales:
+            # the windows of consecutive blocks about the same centre set the first window scales f_m
+            root = np.sqrt(self._scales)
+            scaled = [_pinv_sym(np.asarray(b.covariance)[:d, :d] * np.outer(root, root)) for b in blocks]
+            for m in range(2, min(self.config.glr_blocks, n - 1) + 1):
+                for i in range(n - m + 1):
+                    a = np.sum(scaled[i : i + m], axis=0)
+                    v = np.sum([ik @ (x - mean) for ik, x in zip(scaled[i : i + m], devs[i : i + m], strict=True)], 0)
+                    z = _pinv_sym(a) @ v
+                    self._win_hist.setdefault(m, []).append(_axis_ratios(z, _pinv_sym(a)) * n / (n - m))
+            self._update_window_scales()
+
+    def _update_window_scales(self) -> None:
+        """``f_m [D]`` (≥ 1) for each window length with history: how much more the window means scatter than
+        independent blocks would (blocks that share objects are correlated)."""
+        for m, hist in self._win_hist.items():
+            if len(hist) >= 3:
+                # shrunk towards 1 by _WINDOW_SCALE_PRIOR pseudo-windows: overlapping windows are few independent
+                # samples, and a scale blown up by chance would blind the test to a real shift
+                n = len(hist)
+                f = np.maximum(1.0, robust_axis_scales(np.stack(hist)))
+                self._win_scales[m] = (n * f + _WINDOW_SCALE_PRIOR) / (n + _WINDOW_SCALE_PRIOR)
 
     def _update_scale(self) -> None:
         if not self.config.self_normalise or not self._history:
@@ -413,11 +538,55 @@ class ChangeDetector:
             return statuses[-1]._replace(alarm=alarm)
         return self._test(est)
 
+    def _glr(self, est: PoseEstimate, ref: PoseEstimate, x: FloatArray, root: FloatArray) -> tuple[float, int]:
+        """Push the block into the GLR window; ``(G, m)``: the largest statistic over the latest ``m`` blocks.
+
+        ``G_m = zᵀ (F_m (A⁻¹ + Σ_ref) F_m)⁻¹ z`` with ``z = A⁻¹ v``, ``A = Σ I_k``, ``v = Σ I_k x_k`` over the
+        window (``I_k`` the scaled information of block ``k``, ``x_k`` its deviation clipped at ``glr_cap``): the
+        likelihood ratio of a common shift in those blocks, the reference's own error shared by all of them;
+        ``F_m = diag(√f_m)`` the window's own self-normalisation (blocks that share objects are correlated, and
+        their mean scatters more than ``A⁻¹`` says), from the windows seen in control.
+        """
+        cfg = self.config
+        d = cfg.dof
+        scale = np.outer(root, root)
+        cov_k = np.asarray(est.covariance)[:d, :d] * scale
+        cov_ref = np.asarray(ref.covariance)[:d, :d] * scale
+        d2 = normalised_deviation_sq(x, cov_k + cov_ref)
+        cap = None if cfg.glr_cap is None else cfg.glr_cap * cfg.glr_level
+        if cap is not None and math.isfinite(d2) and d2 > cap:
+            x = x * math.sqrt(cap / d2)
+        self._window.append((est.t_ns, x, _pinv_sym(cov_k)))
+        del self._window[: -cfg.glr_blocks]
+        best, best_m = 0.0, 1
+        a = np.zeros((d, d))
+        v = np.zeros(d)
+        learn = self.in_control and cfg.self_normalise and cfg.glr_window_scales
+        for m, (_t, xk, ik) in enumerate(reversed(self._window), start=1):
+            a = a + ik
+            v = v + ik @ xk
+            a_inv = _pinv_sym(a)
+            cov_z = a_inv + cov_ref
+            z = a_inv @ v
+            if m >= 2 and learn:
+                hist = self._win_hist.setdefault(m, [])
+                hist.append(_axis_ratios(z, cov_z))
+                del hist[:-_WINDOW_HISTORY]
+            f = np.sqrt(self._win_scales.get(m, np.ones(d))) if m >= 2 else np.ones(d)
+            g = normalised_deviation_sq(z, cov_z * np.outer(f, f))
+            if g > best:
+                best, best_m = g, m
+        if learn:
+            self._update_window_scales()
+        return best, best_m
+
     def _test(self, est: PoseEstimate) -> ChangeStatus:
         cfg = self.config
         ref = self.reference()
         if ref is None:  # unreachable: nominal is checked at construction, running is formed before the test
             raise InputError("change-point test without a reference")
+        if cfg.statistic == "glr":
+            return self._test_glr(est, ref)
         x, cov, xi = self._deviation(est, ref)
         root = np.sqrt(self._scales)
         d2 = normalised_deviation_sq(x, cov * np.outer(root, root))
@@ -451,6 +620,51 @@ class ChangeDetector:
             self.epoch += 1
         else:  # the nominal stays: one alarm per excursion of S above the threshold
             self._above = True
+        return status
+
+    def _test_glr(self, est: PoseEstimate, ref: PoseEstimate) -> ChangeStatus:
+        cfg = self.config
+        x, cov, xi = self._deviation(est, ref)
+        root = np.sqrt(self._scales)
+        d2 = normalised_deviation_sq(x, cov * np.outer(root, root))
+        rot_deg = math.degrees(float(np.linalg.norm(xi[:3])))
+        trans_cm = 100.0 * float(np.linalg.norm(xi[3:]))
+        if self.in_control and math.isfinite(d2):
+            self._history.append(_axis_ratios(x, cov))
+            self._update_scale()
+            root = np.sqrt(self._scales)
+            d2 = normalised_deviation_sq(x, cov * np.outer(root, root))
+        self._s, m = self._glr(est, ref, x, root)
+        self._prev_t_ns.append(est.t_ns)
+        del self._prev_t_ns[: -(cfg.glr_blocks + 1)]
+        above = self._s > cfg.glr_level
+        alarm = above and not self._above
+        if self.in_control:
+            self._last_zero_ns = est.t_ns
+            if cfg.reference == "running":
+                self._add_reference(est)
+        self._above = above
+        if not alarm:
+            return self._status(d2, rot_deg, trans_cm, alarm=False)
+        self._decalibrated = True
+        # the change: before the first block of the window that fired
+        first = len(self._prev_t_ns) - 1 - m
+        if first >= 0:
+            self._change_ns = self._prev_t_ns[first]
+        else:  # the window reaches back to the first tested block: the change is at or before it
+            self._change_ns = self._last_zero_ns if self._last_zero_ns is not None else self._window[-m][0]
+        self._alarm_ns = est.t_ns
+        status = self._status(d2, rot_deg, trans_cm, alarm=True)
+        if cfg.reference == "running":  # restart: a new reference from the blocks after the change
+            self._s = 0.0
+            self._above = False
+            self._ref_windows = []
+            self._ref = None
+            self._window = []
+            self._prev_t_ns = []
+            self._wait_until_ns = est.t_ns
+            self._last_zero_ns = None
+            self.epoch += 1
         return status
 
     def _status(self, d2: float, rot_deg: float, trans_cm: float, *, alarm: bool) -> ChangeStatus:
@@ -488,6 +702,7 @@ def fit_rotation(
     iterations: int = 10,
     inflate_by_chi2: bool = True,
     prior_sigma_rad: float | None = None,
+    sigmas: npt.ArrayLike | None = None,
 ) -> RotationFit:
     """Fit the rotation ``exp([δω]×) · R_base`` to radar points ``[N, 3]`` (m; z NaN = no elevation, taken at 0
     with the solver's no-elevation prior as its error) and pixels ``uv_px [N, 2]``, translation fixed at
@@ -498,18 +713,45 @@ def fit_rotation(
     ``δω = 0``).  With ``prior_sigma_rad``, a zero-mean Gaussian prior of that 1σ (rad) on each component of
     ``δω`` regularises the poorly seen directions; the covariance is then the estimator's own,
     ``(H + P)⁻¹ H (H + P)⁻¹`` (``H`` the inliers' information, ``P = I / σ²``), what ``δω`` scatters by when
-    nothing changed.  Raises :class:`CalibrationError` with fewer than ``min_inliers`` inliers or a singular fit.
+    nothing changed.  ``sigmas [N, 5]`` (range m, azimuth rad, elevation rad, u px, v px; NaN = the solver's
+    model), the pairs table's ``sigma_*`` columns, weight each pair by its own errors, as the batch solver does.
+    Raises :class:`CalibrationError` with fewer than ``min_inliers`` inliers or a singular fit.
     """
     p = np.asarray(points_radar, dtype=np.float64).reshape(-1, 3).copy()
     uv = np.asarray(uv_px, dtype=np.float64).reshape(-1, 2)
     r_base = np.asarray(R_base, dtype=np.float64)
     t_base = np.asarray(t_base_m, dtype=np.float64)
     cam = as_camera_model(intrinsics)
+    sig = None if sigmas is None else np.asarray(sigmas, dtype=np.float64).reshape(-1, 5)
+    if sig is not None and sig.shape[0] != p.shape[0]:
+        raise InputError(f"sigmas must have shape [{p.shape[0]}, 5], got {list(sig.shape)}")
+    pix_var = np.full((p.shape[0], 2), solver.pixel_sigma_px**2)
+    if sig is not None:
+        pix_var = np.where(np.isfinite(sig[:, 3:5]) & (sig[:, 3:5] > 0), sig[:, 3:5], solver.pixel_sigma_px) ** 2
     cov_r = None
     if solver.radar_noise is not None:
-        cov_r = radar_point_covariance(
-            p, solver.radar_noise, no_elevation_sigma_rad=solver.no_elevation_prior_sigma_rad
-        )
+        if sig is None:
+            cov_r = radar_point_covariance(
+                p, solver.radar_noise, no_elevation_sigma_rad=solver.no_elevation_prior_sigma_rad
+            )
+        else:
+            noise = solver.radar_noise
+            rng_m, az, el = spherical_from_cartesian(p)
+            no_el = np.isnan(el)
+
+            def pick(col: int, default: float) -> FloatArray:
+                v = sig[:, col]
+                return np.where(np.isfinite(v) & (v > 0), v, default)
+
+            sig_el = np.where(no_el, solver.no_elevation_prior_sigma_rad, pick(2, noise.sigma_elevation_rad))
+            cov_r = spherical_covariance_to_cartesian(
+                rng_m,
+                az,
+                np.where(no_el, 0.0, el),
+                pick(0, noise.sigma_range_m),
+                pick(1, noise.sigma_azimuth_rad),
+                sig_el,
+            )
     p[:, 2] = np.where(np.isnan(p[:, 2]), 0.0, p[:, 2])
     if solver.radar_noise is None:
         gate2 = (solver.inlier_threshold_px / solver.pixel_sigma_px) ** 2
@@ -521,7 +763,9 @@ def fit_rotation(
 
     def linearise(om: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
         pj = projection_jacobians(p, rotvec_to_matrix(om) @ r_base, t_base, cam)
-        sigma = np.broadcast_to(np.eye(2) * solver.pixel_sigma_px**2, (p.shape[0], 2, 2)).copy()
+        sigma = np.zeros((p.shape[0], 2, 2))
+        sigma[:, 0, 0] = pix_var[:, 0]
+        sigma[:, 1, 1] = pix_var[:, 1]
         if cov_r is not None:
             sigma += np.einsum("nij,njk,nlk->nil", pj.d_uv_d_point_radar, cov_r, pj.d_uv_d_point_radar)
         ok = np.all(np.isfinite(sigma), axis=(1, 2)) & np.all(np.isfinite(pj.uv_px), axis=1) & (pj.depth_m > 0)
@@ -639,18 +883,24 @@ def detect_changes(
     *,
     nominal: PoseEstimate | None = None,
     track_ids: npt.ArrayLike | None = None,
+    sigmas: npt.ArrayLike | None = None,
 ) -> list[BlockResult]:
     """Run the change-point test over the disjoint detection blocks of the pairs (module docstring).
 
     ``t_ns [N]`` (ns), ``points_radar [N, 3]`` (m, radar frame), ``uv_px [N, 2]`` (px); ``intrinsics`` a
     ``CameraIntrinsics`` or :class:`~radlog.geometry.projection.CameraModel`; ``track_ids [N]`` (int, negative =
-    unknown) the object each pair belongs to (the camera track), for ``track_debias``.  Returns every block in
+    unknown) the object each pair belongs to (the camera track), for ``track_debias``; ``sigmas [N, 5]`` (range m,
+    azimuth rad, elevation rad, u px, v px; NaN = the solver's model: the pairs table's ``sigma_*`` columns) weight
+    each pair by its own errors in the block fits and solves.  Returns every block in
     time order; a block with too few pairs, no fit, or straddling a detected change has ``status`` None.
     """
     t = np.asarray(t_ns, dtype=np.int64)
     p = np.asarray(points_radar, dtype=np.float64)
     uv = np.asarray(uv_px, dtype=np.float64)
     ids = None if track_ids is None else np.asarray(track_ids, dtype=np.int64)
+    sig = None if sigmas is None else np.asarray(sigmas, dtype=np.float64).reshape(-1, 5)
+    if sig is not None and sig.shape[0] != t.shape[0]:
+        raise InputError(f"sigmas must have shape [{t.shape[0]}, 5], got {list(sig.shape)}")
     debias = online.track_debias and online.test == "rotation" and ids is not None
     block_solver = replace(solver, sampling="all") if online.detect_all_pairs else solver
     cam = as_camera_model(intrinsics)  # type: ignore[arg-type]
@@ -664,9 +914,19 @@ def detect_changes(
     bias_w: dict[int, float] = {}  # track id -> pairs (exponentially forgotten) behind its bias
     bias_sum: dict[int, FloatArray] = {}  # track id -> weighted sum of its block-median residuals (px)
 
-    def full_solve(rows: IntArray) -> ExtrinsicSolution | None:
+    base_solver = block_solver
+    if online.base_collinearity_ratio is not None:
+        base_solver = replace(block_solver, min_collinearity_ratio=online.base_collinearity_ratio)
+
+    def full_solve(rows: IntArray, base: bool = False) -> ExtrinsicSolution | None:
         try:
-            return solve_extrinsic(p[rows], uv[rows], intrinsics, block_solver)  # type: ignore[arg-type]
+            return solve_extrinsic(
+                p[rows],
+                uv[rows],
+                intrinsics,  # type: ignore[arg-type]
+                base_solver if base else block_solver,
+                sigmas=None if sig is None else PairSigmas(*(sig[rows, i] for i in range(5))),
+            )
         except CalibrationError:
             return None
 
@@ -683,7 +943,7 @@ def detect_changes(
         if base is None or base_epoch != detector.epoch:
             # a new running reference: one solve over the pairs of its first blocks
             span_end = b_start + round(online.reference_blocks * block_s * 1e9)
-            sol = full_solve(np.flatnonzero((t >= b_start) & (t < span_end)).astype(np.int64))
+            sol = full_solve(np.flatnonzero((t >= b_start) & (t < span_end)).astype(np.int64), base=True)
             if sol is None:
                 return None, b_rows
             base, base_epoch = (sol.R_camera_radar, sol.t_camera_radar_m), detector.epoch
@@ -708,6 +968,7 @@ def detect_changes(
                 iterations=online.fit_iterations,
                 inflate_by_chi2=online.inflate_by_chi2,
                 prior_sigma_rad=None if online.fit_prior_deg is None else math.radians(online.fit_prior_deg),
+                sigmas=None if sig is None else sig[rows],
             )
         except CalibrationError:
             return None, rows
@@ -753,7 +1014,7 @@ def detect_changes(
             # in control (S = 0 after this block): the block's residuals feed its tracks' biases; a block the
             # test did not check teaches only the tracks that are new.  While S > 0 nothing learns (new tracks
             # would learn a new mount as their bias), for at most reference_blocks blocks in a row.
-            paused = paused + 1 if detector.statistic > 0.0 else 0
+            paused = 0 if detector.in_control else paused + 1
             if not detector.skips(b_start) and (paused == 0 or paused > online.reference_blocks):
                 update_biases(b_rows, known_too=status is not None and math.isfinite(status.d2) and paused == 0)
         out.append(BlockResult(b_start, b_end, int(b_rows.size), status))
@@ -772,13 +1033,15 @@ def solve_windows(
     velocities_radar_mps: npt.ArrayLike | None = None,
     velocities_px_per_s: npt.ArrayLike | None = None,
     track_ids: npt.ArrayLike | None = None,
+    sigmas: npt.ArrayLike | None = None,
     blocks_out: list[BlockResult] | None = None,
 ) -> list[WindowResult]:
     """Solve every window of the pairs (``t_ns [N]``, ``points_radar [N, 3]``, ``uv_px [N, 2]``) and run the test.
 
     The change-point test runs on disjoint detection blocks (:func:`detect_changes`); each window carries the
     test's state after the blocks that end within it (``alarm`` true when any of them fired); ``track_ids [N]``
-    (the camera track of each pair, negative = unknown) serve its track debiasing.  A window that cannot be
+    (the camera track of each pair, negative = unknown) serve its track debiasing; ``sigmas [N, 5]`` (the pairs'
+    own 1σ, :func:`detect_changes`) weight the pairs of the blocks and of the windows.  A window that cannot be
     solved (too few pairs, degenerate, no consensus) is reported with its reason.  ``blocks_out``, when given,
     receives every block in time order.  Raises :class:`CalibrationError` when no window could be solved.
     """
@@ -787,7 +1050,8 @@ def solve_windows(
     uv = np.asarray(uv_px, dtype=np.float64)
     vr = None if velocities_radar_mps is None else np.asarray(velocities_radar_mps, dtype=np.float64)
     vp = None if velocities_px_per_s is None else np.asarray(velocities_px_per_s, dtype=np.float64)
-    blocks = detect_changes(t, p, uv, intrinsics, solver, online, nominal=nominal, track_ids=track_ids)
+    sig = None if sigmas is None else np.asarray(sigmas, dtype=np.float64).reshape(-1, 5)
+    blocks = detect_changes(t, p, uv, intrinsics, solver, online, nominal=nominal, track_ids=track_ids, sigmas=sig)
     if blocks_out is not None:
         blocks_out.extend(blocks)
     next_block = 0
@@ -814,14 +1078,18 @@ def solve_windows(
                 solver,
                 velocities_radar_mps=None if vr is None else vr[rows],
                 velocities_px_per_s=None if vp is None else vp[rows],
+                sigmas=None if sig is None else PairSigmas(*(sig[rows, i] for i in range(5))),
             )
         except CalibrationError as err:
             out.append(WindowResult(start, end, rows, None, str(err), change))
             continue
         out.append(WindowResult(start, end, rows, sol, None, change))
     if not any(w.solution is not None for w in out):
-        reasons = "; ".join(sorted({w.error or "" for w in out}))
-        raise CalibrationError(f"no window of {online.window_s:g} s could be calibrated: {reasons}")
+        errors = [w.error or "" for w in out]
+        first = errors[0]
+        more = len(errors) - 1
+        alike = f" (and {more} more window(s): {len(set(errors)) - 1} other message(s))" if more else ""
+        raise CalibrationError(f"no window of {online.window_s:g} s could be calibrated: {first}{alike}")
     return out
 
 

@@ -144,6 +144,24 @@ def solve(
             help="Decalibration test on: rotation (robust rotation-only block fits, 3 DOF) or pose (6-DOF blocks).",
         ),
     ] = "rotation",
+    online_statistic: Annotated[
+        str,
+        typer.Option(
+            "--online-statistic",
+            help="Change statistic: glr (likelihood ratio of a shift common to the latest blocks, up to "
+            "--glr-blocks) or cusum (clipped CUSUM of each block's d²).",
+        ),
+    ] = "glr",
+    glr_threshold: Annotated[
+        Optional[float],  # noqa: UP045
+        typer.Option(
+            "--glr-threshold", help="GLR alarm threshold (χ² units; default 24 for the rotation test, 31 for pose)."
+        ),
+    ] = None,
+    glr_blocks: Annotated[
+        Optional[int],  # noqa: UP045
+        typer.Option("--glr-blocks", help="GLR: longest run of latest blocks tested for a shift (default 4)."),
+    ] = None,
     cusum_drift: Annotated[
         Optional[float],  # noqa: UP045
         typer.Option("--cusum-drift", help="CUSUM allowance per block (in normalised d² units; default 6)."),
@@ -168,7 +186,8 @@ def solve(
 (foxglove.FrameTransform, parent camera, child radar) and /calib/result (radlog.CalibrationResult) to OUTPUT, \
 extrinsic.json with --json, and prints the paper's Table I (MARE/RMSRE over all points and inliers) and the 1σ \
 on stderr.  Input channels are copied through.  With --online, one estimate per window (--window, --step) and a \
-CUSUM change-point test that flags a decalibration with its time.
+change-point test on disjoint blocks (a GLR of a persistent shift, or a CUSUM) that flags a decalibration with its \
+time.
 
     Exit codes: 2 bad input (pairs columns or NaNs, intrinsics that disagree with the images, unreadable files); \
 1 could not calibrate (too few pairs, degenerate geometry, no consensus).
@@ -233,6 +252,9 @@ CUSUM change-point test that flags a decalibration with its time.
             cusum_drift=defaults.cusum_drift if cusum_drift is None else cusum_drift,
             cusum_threshold=defaults.cusum_threshold if cusum_threshold is None else cusum_threshold,
             cusum_cap=defaults.cusum_cap if cusum_cap is None else cusum_cap,
+            statistic=online_statistic,  # type: ignore[arg-type]
+            glr_threshold=glr_threshold,
+            glr_blocks=defaults.glr_blocks if glr_blocks is None else glr_blocks,
         )
     cfg = SolveStageConfig(
         solver=solver,

@@ -157,6 +157,7 @@ def solve_table(
             velocities_radar_mps=vr,
             velocities_px_per_s=vp,
             track_ids=_track_ids(df, keep),
+            sigmas=sig,
         )
         windows = [w._replace(rows=keep[w.rows]) for w in windows]
         # the final estimate uses the pairs after the latest alarm (those between the estimated change and the
@@ -333,7 +334,7 @@ def output_messages(outcome: SolveOutcome, config: SolveStageConfig, t_pairs_ns:
             error=w.error,
             window=w,
             reference=online.reference,
-            threshold=online.cusum_threshold,
+            threshold=online.glr_level if online.statistic == "glr" else online.cusum_threshold,
         )
         if w.solution is not None:
             ext = Extrinsic(w.solution.R_camera_radar, w.solution.t_camera_radar_m)
@@ -374,7 +375,7 @@ def format_summary(outcome: SolveOutcome) -> str:
             if ch is not None and ch.change_time_ns is not None:
                 lines.append(
                     f"  DECALIBRATION at t = {ch.change_time_ns * 1e-9:.3f} s (detected at "
-                    f"{(ch.alarm_time_ns or w.end_ns) * 1e-9:.3f} s; CUSUM {ch.statistic:.1f}, "
+                    f"{(ch.alarm_time_ns or w.end_ns) * 1e-9:.3f} s; test statistic {ch.statistic:.1f}, "
                     f"deviation {ch.deviation_rotation_deg:.3f} deg {ch.deviation_translation_cm:.2f} cm)"
                 )
         if not alarms:

@@ -106,23 +106,58 @@ def test_half_degree_jump_of_gaussian_blocks_is_detected_within_ten_seconds() ->
         series = _series(np.random.default_rng(100 + seed), 40, jump_at=20, jump_deg=0.5)
         statuses = [det.update(e) for e in series]
         first = next(k for k, s in enumerate(statuses) if s.alarm)
-        # the cap asks for two blocks in a row: the second or third block after the jump (≤ 7.5 s)
-        assert 21 <= first <= 22, (seed, first)
+        # the cap asks for two blocks: the second to fourth block after the jump (≤ 10 s)
+        assert 21 <= first <= 23, (seed, first)
         change_ns = statuses[first].change_time_ns
         assert change_ns is not None and 0 <= series[20].t_ns - change_ns <= BLOCK_NS
         assert all(s.decalibrated for s in statuses[first:])
 
 
-def test_one_wild_block_cannot_raise_an_alarm() -> None:
+@pytest.mark.parametrize(
+    ("cfg", "uncapped"),
+    [
+        (OnlineConfig(), OnlineConfig(glr_cap=None)),
+        (OnlineConfig(statistic="cusum"), OnlineConfig(statistic="cusum", cusum_cap=None)),
+    ],
+    ids=["glr", "cusum"],
+)
+def test_one_wild_block_cannot_raise_an_alarm(cfg: OnlineConfig, uncapped: OnlineConfig) -> None:
     series = _series(np.random.default_rng(3), 30, None, 0.0)
     wild = series[15]
     series[15] = wild._replace(R_camera_radar=rotvec_to_matrix([0.0, math.radians(20.0), 0.0]) @ wild.R_camera_radar)
-    statuses = [ChangeDetector(OnlineConfig()).update(e) for e in series]
-    det = ChangeDetector(OnlineConfig())
+    det = ChangeDetector(cfg)
     statuses = [det.update(e) for e in series]
     assert statuses[15].d2 > 1000 and not any(s.alarm for s in statuses)
-    uncapped = ChangeDetector(OnlineConfig(cusum_cap=None))
-    assert any(uncapped.update(e).alarm for e in series)
+    det_uncapped = ChangeDetector(uncapped)
+    assert any(det_uncapped.update(e).alarm for e in series)
+
+
+def _ar_series(rng: np.random.Generator, n: int, rho: float) -> list[PoseEstimate]:
+    """Stable blocks every 2.5 s whose errors are AR(1) with correlation ``rho`` from block to block (the same
+    objects seen in consecutive blocks), each block's own covariance ``COV`` true on its own."""
+    out = []
+    e = rng.normal(size=6)
+    for k in range(n):
+        e = rho * e + math.sqrt(1.0 - rho * rho) * rng.normal(size=6)
+        err = e * np.sqrt(np.diag(COV))
+        out.append(PoseEstimate((k + 1) * BLOCK_NS, rotvec_to_matrix(err[:3]) @ R0, T0 + err[3:], COV))
+    return out
+
+
+def test_window_scales_keep_correlated_blocks_from_raising_alarms() -> None:
+    """Consecutive blocks that share their errors (ρ = 0.7): a window of 4 blocks is worth far less than 4
+    independent blocks.  The GLR taking the blocks as independent raises an alarm or more in every one of 5
+    stable 10-minute runs (12 in all); with the window scales ``f_m`` learnt in control, a few (3)."""
+
+    def alarms(cfg: OnlineConfig) -> int:
+        total = 0
+        for seed in range(5):
+            det = ChangeDetector(cfg)
+            total += sum(det.update(e).alarm for e in _ar_series(np.random.default_rng(seed), 240, 0.7))
+        return total
+
+    assert alarms(OnlineConfig()) <= 4  # 50 stable minutes
+    assert alarms(OnlineConfig(glr_window_scales=False)) >= 3 * alarms(OnlineConfig())
 
 
 def test_self_normalisation_absorbs_an_optimistic_covariance() -> None:
@@ -170,6 +205,15 @@ def test_online_config_rejects_bad_values() -> None:
         OnlineConfig(cusum_cap=0.0)
     with pytest.raises(InputError, match="reference_blocks"):
         OnlineConfig(reference_blocks=1)
+    with pytest.raises(InputError, match="--online-statistic"):
+        OnlineConfig(statistic="sprt")  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="GLR threshold"):
+        OnlineConfig(glr_threshold=-1.0)
+    with pytest.raises(InputError, match="glr_in_control"):
+        OnlineConfig(glr_threshold=5.0)  # below the in-control level
+    with pytest.raises(InputError, match="base_collinearity_ratio"):
+        OnlineConfig(base_collinearity_ratio=-0.1)
+    assert OnlineConfig().glr_level == 24.0 and OnlineConfig(test="pose").glr_level == 31.0
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -203,12 +247,14 @@ def _track_stream(
     bias_drift_px: float = 0.5,
     lifetime_s: tuple[float, float] = (6.0, 15.0),
     speed_mps: tuple[float, float] = (0.5, 2.5),
+    height_m: tuple[float, float] = (0.4, 1.2),
 ) -> TrackStream:
     """Objects crossing the view (``lifetime_s``, ``speed_mps`` across, 6–25 m away), one pair per object per
     frame.
 
     Each object's pixel has a bias of its own (1σ 5 px across, 12 px up/down) that drifts (random walk,
-    ``bias_drift_px`` px/√s), on top of pixel noise (3 px, 6 px) and the radar's range/azimuth/elevation noise;
+    ``bias_drift_px`` px/√s; the pair's point ``height_m`` above the ground, the camera 1.2 m up), on top of
+    pixel noise (3 px, 6 px) and the radar's range/azimuth/elevation noise;
     5 % of pairs are mismatches, and bursts (every 40 s on average, 1–2 s long) replace 60 % of the pairs by
     mismatches.
     The radar turns by ``jump_deg`` (camera-frame rotation vector, degrees) at ``jump_at_s``.
@@ -227,7 +273,7 @@ def _track_stream(
         z0 = rng.uniform(6.0, 25.0)
         x0 = rng.uniform(-0.45, 0.45) * z0
         speed = rng.uniform(*speed_mps) * rng.choice([-1.0, 1.0])
-        height = rng.uniform(0.4, 1.2)
+        height = rng.uniform(*height_m)
         life = rng.uniform(*lifetime)
         bias0 = rng.normal(0.0, [5.0, 12.0])
         tracks.append((t_arr, life, x0, z0, speed, height, bias0))
@@ -284,11 +330,34 @@ def test_fit_rotation_recovers_a_planted_turn_through_outliers() -> None:
     assert fit.inliers.size > 0.8 * s.t_ns.size
 
 
+def test_fit_rotation_weights_each_pair_by_its_own_sigmas() -> None:
+    """Pairs that say they are poor (σ_u, σ_v 200 px) cannot drag the fit (it is the fit of the other pairs);
+    told nothing, the fit follows them."""
+    s = _track_stream(6, duration_s=10.0, jump_at_s=0.0, jump_deg=(0.0, -0.4, 0.0))
+    n = s.t_ns.size
+    uv = s.uv_px.copy()
+    poor = np.arange(n) % 3 == 0
+    uv[poor, 0] += 15.0  # a third of the pairs 15 px off, all to one side (within the robust gate)
+    sig = np.full((n, 5), np.nan)
+    sig[poor, 3:] = 200.0
+    cam = default_camera()
+    args = (s.points_radar, uv, cam, s.R_camera_radar, s.t_camera_radar_m, TRACK_SOLVER)
+    good = ~poor
+    clean = fit_rotation(s.points_radar[good], uv[good], cam, s.R_camera_radar, s.t_camera_radar_m, TRACK_SOLVER)
+    told = fit_rotation(*args, sigmas=sig)
+    blind = fit_rotation(*args)
+    moved_told = abs(math.degrees(told.delta_rotvec_rad[1] - clean.delta_rotvec_rad[1]))
+    moved_blind = abs(math.degrees(blind.delta_rotvec_rad[1] - clean.delta_rotvec_rad[1]))
+    assert moved_told < 0.05 and moved_blind > 0.15, (moved_told, moved_blind)
+    with pytest.raises(InputError, match="sigmas"):
+        fit_rotation(*args, sigmas=sig[:-1])
+
+
 def test_correlated_track_errors_fool_the_plain_test_but_not_the_robust_one() -> None:
     """Ten stable minutes of street-like pairs: the default test stays quiet, the plain χ² CUSUM does not."""
     stream = _track_stream(22, duration_s=600.0)
     assert _alarms(stream, OnlineConfig()) == []
-    plain = OnlineConfig(self_normalise=False, cusum_cap=None, track_debias=False)
+    plain = OnlineConfig(statistic="cusum", self_normalise=False, cusum_cap=None, track_debias=False)
     assert len(_alarms(stream, plain)) >= 5  # the stream reproduces the real failure mode (16 alarms)
 
 
