@@ -197,10 +197,9 @@ def camera_messages(config: IngestConfig, camera: Any, intrinsics: Any) -> Itera
         yield cf.t_ns, 3, k, MemMessage(Topic.CAMERA_IMAGE, cf.t_ns, img)
 
 
-#: Messages of the camera process's batches (one pipe message each) and batches held ahead of the chain
-#: (:mod:`radlog.stages.camera_process` is the child's side).
-CAMERA_BATCH: int = 4
-CAMERA_QUEUE: int = 16
+#: Camera messages held ahead of the chain (:mod:`radlog.stages.camera_process` is the child's side).
+CAMERA_QUEUE: int = 64
+_CHILD_GONE = "calibrate's camera process ended without a result"
 
 
 def camera_process_wanted(detect: DetectStageConfig) -> bool:
@@ -220,7 +219,6 @@ class CameraProcess:
 
     def __init__(self, ingest: IngestConfig, detect: DetectStageConfig, source: str) -> None:
         import os
-        import pickle
         import queue
         import subprocess
         import threading
@@ -228,62 +226,75 @@ class CameraProcess:
 
         # A fresh interpreter (python -m radlog.stages.camera_process), not multiprocessing's fork (this process
         # runs threads) or spawn (which re-runs the caller's main module: a script without a __main__ guard).
+        from radlog.stages.camera_process import config_json
+
         read_fd, write_fd = os.pipe()
+        proc: subprocess.Popen[bytes] | None = None
         try:
-            self._proc = subprocess.Popen(
+            proc = subprocess.Popen(
                 [sys.executable, "-m", "radlog.stages.camera_process", str(write_fd)],
                 stdin=subprocess.PIPE,
                 stdout=subprocess.DEVNULL,
                 pass_fds=(write_fd,),
             )
-        except BaseException:
-            os.close(read_fd)
-            raise
-        finally:
             os.close(write_fd)
+            write_fd = -1
+            if proc.stdin is None:  # not with stdin=PIPE
+                raise CalibrationError("calibrate's camera process has no input pipe")
+            try:
+                proc.stdin.write(config_json(ingest, detect, source))
+                proc.stdin.close()
+            except OSError:  # the child died at once: its end of the pipe reports it
+                pass
+        except BaseException:  # e.g. Ctrl-C right now: the child must not outlive this
+            if proc is not None:
+                proc.kill()
+                proc.wait()
+            for fd in (read_fd, write_fd):
+                if fd >= 0:
+                    os.close(fd)
+            raise
+        self._proc = proc
         self._conn = Connection(read_fd, writable=False)
-        stdin = self._proc.stdin
-        if stdin is None:  # not with stdin=PIPE
-            raise CalibrationError("calibrate's camera process has no input pipe")
-        try:
-            stdin.write(pickle.dumps((ingest, detect, source)))
-            stdin.close()
-        except OSError:  # the child died at once: its end of the pipe reports it
-            pass
         self._queue: queue.Queue[Any] = queue.Queue(maxsize=CAMERA_QUEUE)
         self._stop = threading.Event()
         self._drain = threading.Thread(target=self._pump, name="radlog-calibrate-camera-pipe", daemon=True)
         self._drain.start()
 
     def _pump(self) -> None:
-        """Move the child's batches into the bounded queue (so that the child runs ahead of the chain)."""
+        """Move the child's records into the bounded queue (so that the child runs ahead of the chain)."""
         import queue
 
+        from radlog.stages.camera_process import decode_record
+
         while not self._stop.is_set():
+            item: Any
             try:
-                item = self._conn.recv()
+                item = decode_record(self._conn.recv_bytes())
             except (EOFError, OSError):
-                item = ("error", "CalibrationError", "calibrate's camera process ended without a result")
+                item = {"kind": "error", "name": "CalibrationError", "message": _CHILD_GONE}
+            except ValueError as err:
+                item = {"kind": "error", "name": "CalibrationError", "message": f"{_CHILD_GONE}: {err}"}
             while not self._stop.is_set():
                 try:
                     self._queue.put(item, timeout=0.1)
                     break
                 except queue.Full:
                     continue
-            if isinstance(item, tuple) and item and item[0] in ("end", "error"):
+            if isinstance(item, dict):  # end or error: the last record
                 return
 
     def messages(self) -> Iterator[tuple[int, int, int, MemMessage]]:
         """``(t_ns, order, index, message)`` of the camera, images with their detect outputs precomputed."""
         while True:
             item = self._queue.get()
-            if isinstance(item, tuple):
-                if item[0] == "end":
+            if isinstance(item, dict):
+                if item["kind"] == "end":
                     return
-                raise _child_error(item[1], item[2])
-            for t_ns, order, k, topic, payload, outs in item:
-                pre = tuple(OutMessage(ot, _decode(ot, op), ol) for ot, ol, op in outs)
-                yield t_ns, order, k, MemMessage(topic, t_ns, _decode(topic, payload), precomputed=pre or None)
+                raise _child_error(item.get("name", ""), item.get("message", ""))
+            pre = tuple(OutMessage(ot, _decode(ot, op), ol) for ot, ol, op in item.outs)
+            msg = MemMessage(item.topic, item.t_ns, _decode(item.topic, item.payload), precomputed=pre or None)
+            yield item.t_ns, item.order, item.position, msg
 
     def close(self) -> None:
         """End the child (at once if it is still running) and the pipe."""
@@ -601,8 +612,6 @@ def run_calibrate(
     engine, scorer = match_stage.make_engine(config.match, src, lab)
     solver = solve_stage._LogCollector(src, config.solve, None, None)
     detect = detect_stage.DetectStage(config.detect, src)
-    if use_process:
-        camera_proc = CameraProcess(config.ingest, config.detect, src)
     stages = [
         ChainStage("rad", rad, rad_stage.SPEC.consumes),
         ChainStage("detect", _DetectWithCameraProcess(detect) if use_process else detect, detect_stage.SPEC.consumes),
@@ -617,6 +626,8 @@ def run_calibrate(
             _run_chain(source, chain, sink, progress)
 
     try:
+        if use_process:
+            camera_proc = CameraProcess(config.ingest, config.detect, src)
         with Progress(None, "calibrate", unit="frames", quiet=quiet) as progress:
             if output is not None:
                 from radlog.logio.writer import open_output

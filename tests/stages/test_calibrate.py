@@ -233,3 +233,37 @@ def test_camera_process_error_is_the_in_process_error(piped: dict[str, Any], tmp
         errors.append((type(err.value), str(err.value)))
         assert not list(tmp_path.glob(f"bad{camera_process}.*"))  # nothing half-written
     assert errors[0] == errors[1]
+
+
+def test_camera_process_wire_format_round_trips() -> None:
+    """Records and configs cross the pipe as length-prefixed JSON + bytes (no pickle), and come back equal."""
+    from radlog.radar.cfar import CfarParams
+    from radlog.stages.camera_process import (
+        Record,
+        _from_dict,
+        config_json,
+        decode_record,
+        encode_control,
+        encode_record,
+    )
+    from radlog.stages.detect import DetectStageConfig
+    from radlog.stages.ingest import IngestConfig
+
+    rec = Record(
+        17, 3, 5, Topic.CAMERA_IMAGE, b"\xff\xd8jpeg", [(Topic.CAMERA_DETECTIONS, 17, b"\x00d"), ("/x", 18, b"")]
+    )
+    assert decode_record(encode_record(rec)) == rec
+    assert decode_record(encode_control("error", name="InputError", message="bad frame")) == {
+        "kind": "error",
+        "name": "InputError",
+        "message": "bad frame",
+    }
+    with pytest.raises(ValueError, match="header"):
+        decode_record(encode_record(rec) + b"extra")
+    ingest = IngestConfig(capture_dir="/cap", start_time_ns=5, jpeg_quality=80)
+    detect = DetectStageConfig(
+        camera_detector="onnx:/m.onnx", cfar=CfarParams(threshold_db=11.5, max_range_m=float("inf"))
+    )
+    cfg = json.loads(config_json(ingest, detect, "src"))
+    assert _from_dict(IngestConfig, cfg["ingest"]) == ingest
+    assert _from_dict(DetectStageConfig, cfg["detect"]) == detect and cfg["source"] == "src"
