@@ -28,7 +28,7 @@ Example::
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol, TypeVar, cast
 
@@ -167,7 +167,7 @@ def run_stage(
     ``input``/``output`` are paths or ``-``; ``config`` is the stage's resolved config dataclass
     (recorded in provenance); ``extra_inputs`` are other inputs to name in provenance (e.g. an
     intrinsics file).  ``read_ahead`` > 0: a background thread reads (decompresses, CRC-checks) up to that
-    many messages ahead of the processor (:func:`_read_ahead`), for compute-heavy stages on big messages.
+    many messages ahead of the processor (:func:`run_ahead`), for compute-heavy stages on big messages.
     ``prefetch`` > 0: the processor is a :class:`PrefetchingProcessor`; a further thread runs its ``prefetch``
     on the consumed messages up to that many ahead of ``on_prefetched`` (the output is the same).
     """
@@ -202,12 +202,12 @@ def run_stage(
             messages = reader.messages()
             handle: Callable[[LogMessage, Any], Iterable[OutMessage]]
             if read_ahead > 0:
-                messages = _read_ahead(messages, read_ahead)
+                messages = run_ahead(messages, read_ahead)
             if prefetch > 0:
                 if not callable(getattr(processor, "prefetch", None)):
                     raise TypeError(f"stage {spec.name}: prefetch needs a PrefetchingProcessor")
                 pre = cast("PrefetchingProcessor", processor)
-                items = _read_ahead(_prefetched(messages, pre.prefetch, consumes), prefetch)
+                items = run_ahead(_prefetched(messages, pre.prefetch, consumes), prefetch, "radlog-prefetch")
                 handle = pre.on_prefetched
             else:
                 items = ((m, None) for m in messages)
@@ -242,17 +242,18 @@ def _prefetched(
             close()  # an upstream read-ahead thread stops too
 
 
-def _read_ahead(messages: Iterator[_T], depth: int) -> Iterator[_T]:
-    """The items of ``messages``, pulled by a daemon thread up to ``depth`` ahead of the caller.
+def run_ahead(messages: Iterator[_T], depth: int, name: str = "radlog-read-ahead") -> Generator[_T, None, None]:
+    """The items of ``messages``, pulled by a daemon thread (``name``) up to ``depth`` ahead of the caller.
 
-    Decompression and CRC checks (which release the GIL) then overlap the caller's work on a second core.
-    Order is kept; an error of the reader (e.g. a :class:`~radlog.errors.LogFormatError`) is raised here, at
-    its place in the stream.  When the caller stops early, the thread stops at its next message.
+    Work inside ``messages`` that releases the GIL (decompression, CRC checks, numpy, torch, pipe reads) then
+    overlaps the caller's work on a second core.  Order is kept; an error raised by ``messages`` (e.g. a
+    :class:`~radlog.errors.LogFormatError`) is raised here, at its place in the stream.  When the caller stops
+    early, the thread stops at its next item and closes ``messages`` (a nested read-ahead stops too).
     """
     import queue
     import threading
 
-    q: queue.Queue[tuple[int, Any]] = queue.Queue(maxsize=depth)
+    q: queue.Queue[tuple[int, Any]] = queue.Queue(maxsize=max(1, depth))
     stop = threading.Event()
 
     def put(item: tuple[int, Any]) -> bool:
@@ -277,7 +278,7 @@ def _read_ahead(messages: Iterator[_T], depth: int) -> Iterator[_T]:
             if close is not None:
                 close()  # e.g. a generator with its own read-ahead thread: stopped from this thread
 
-    worker = threading.Thread(target=pump, name="radlog-read-ahead", daemon=True)
+    worker = threading.Thread(target=pump, name=name, daemon=True)
     worker.start()
     try:
         while True:
@@ -300,5 +301,6 @@ __all__ = [
     "StageProcessor",
     "StageResult",
     "StageSpec",
+    "run_ahead",
     "run_stage",
 ]

@@ -219,9 +219,7 @@ class CameraProcess:
 
     def __init__(self, ingest: IngestConfig, detect: DetectStageConfig, source: str) -> None:
         import os
-        import queue
         import subprocess
-        import threading
         from multiprocessing.connection import Connection
 
         # A fresh interpreter (python -m radlog.stages.camera_process), not multiprocessing's fork (this process
@@ -256,38 +254,18 @@ class CameraProcess:
             raise
         self._proc = proc
         self._conn = Connection(read_fd, writable=False)
-        self._queue: queue.Queue[Any] = queue.Queue(maxsize=CAMERA_QUEUE)
-        self._stop = threading.Event()
-        self._drain = threading.Thread(target=self._pump, name="radlog-calibrate-camera-pipe", daemon=True)
-        self._drain.start()
 
-    def _pump(self) -> None:
-        """Move the child's records into the bounded queue (so that the child runs ahead of the chain)."""
-        import queue
-
+    def _records(self) -> Iterator[tuple[int, int, int, MemMessage]]:
+        """The child's records, decoded, until its ``end`` (its ``error`` raised as the same radlog error)."""
         from radlog.stages.camera_process import decode_record
 
-        while not self._stop.is_set():
-            item: Any
+        while True:
             try:
                 item = decode_record(self._conn.recv_bytes())
-            except (EOFError, OSError):
-                item = {"kind": "error", "name": "CalibrationError", "message": _CHILD_GONE}
+            except (EOFError, OSError) as err:
+                raise CalibrationError(_CHILD_GONE) from err
             except ValueError as err:
-                item = {"kind": "error", "name": "CalibrationError", "message": f"{_CHILD_GONE}: {err}"}
-            while not self._stop.is_set():
-                try:
-                    self._queue.put(item, timeout=0.1)
-                    break
-                except queue.Full:
-                    continue
-            if isinstance(item, dict):  # end or error: the last record
-                return
-
-    def messages(self) -> Iterator[tuple[int, int, int, MemMessage]]:
-        """``(t_ns, order, index, message)`` of the camera, images with their detect outputs precomputed."""
-        while True:
-            item = self._queue.get()
+                raise CalibrationError(f"{_CHILD_GONE}: {err}") from err
             if isinstance(item, dict):
                 if item["kind"] == "end":
                     return
@@ -296,11 +274,20 @@ class CameraProcess:
             msg = MemMessage(item.topic, item.t_ns, _decode(item.topic, item.payload), precomputed=pre or None)
             yield item.t_ns, item.order, item.position, msg
 
+    def messages(self) -> Iterator[tuple[int, int, int, MemMessage]]:
+        """``(t_ns, order, index, message)`` of the camera, images with their detect outputs precomputed.
+
+        A thread reads and decodes the pipe up to :data:`CAMERA_QUEUE` messages ahead, so that the child runs
+        ahead of the chain.
+        """
+        from radlog.logio.stage import run_ahead
+
+        return run_ahead(self._records(), CAMERA_QUEUE, "radlog-calibrate-camera-pipe")
+
     def close(self) -> None:
         """End the child (at once if it is still running) and the pipe."""
         import subprocess
 
-        self._stop.set()
         if self._proc.poll() is None:
             self._proc.terminate()
         try:
@@ -309,7 +296,6 @@ class CameraProcess:
             self._proc.kill()
             self._proc.wait()
         self._conn.close()
-        self._drain.join(timeout=1.0)
 
 
 def _decode(topic: str, payload: bytes) -> Any:
@@ -434,14 +420,6 @@ def _keeper(sink: Any | None) -> Any | None:
     return keep
 
 
-_END = object()
-"""Marks the end of the producer's stream in :func:`_run_chain_pipelined`."""
-
-
-class _Failed(NamedTuple):
-    error: BaseException
-
-
 def _run_chain_pipelined(
     source: Iterable[MemMessage],
     stages: list[ChainStage],
@@ -459,98 +437,54 @@ def _run_chain_pipelined(
     multi-core CPU.  Messages reach the second half in exactly the order :func:`_run_chain` gives them, so the
     results are the same.  An error on any side stops all and is raised here; so is Ctrl-C.
     """
-    import queue
-    import threading
+    from contextlib import closing
 
-    q: queue.Queue[Any] = queue.Queue(maxsize=queue_size)
-    stop = threading.Event()
+    from radlog.logio.stage import run_ahead
+
     head, tail = stages[:split], stages[split:]
     first = tail[0] if tail else None
     prefetch = getattr(first.processor, "prefetch", None) if first is not None else None
 
-    def put(target: queue.Queue[Any], item: Any) -> None:
-        while not stop.is_set():
-            try:
-                target.put(item, timeout=0.1)
-                return
-            except queue.Full:
-                continue
-
-    def produce() -> None:
-        try:
-            batch: list[MemMessage] = []
-
-            def collect(m: MemMessage) -> None:
-                batch.append(m)
-
-            for m in source:
-                if stop.is_set():
-                    return
-                _push_from(0, [m], head, collect)
-                if progress is not None and m.topic == Topic.RADAR_ADC:
-                    progress.advance()
-                if batch:
-                    put(q, list(batch))
-                    batch.clear()
-            for level, st in enumerate(head):
-                _push_from(level + 1, _mem(st.processor.finish()), head, collect)
+    def front() -> Iterator[list[MemMessage]]:
+        """What the first half makes of each source message (reading, RAD), a list per source message."""
+        batch: list[MemMessage] = []
+        for m in source:
+            _push_from(0, [m], head, batch.append)
+            if progress is not None and m.topic == Topic.RADAR_ADC:
+                progress.advance()
             if batch:
-                put(q, list(batch))
-            put(q, _END)
-        except BaseException as err:  # handed to the consumer, which raises it
-            put(q, _Failed(err))
+                yield batch
+                batch = []
+        for level, st in enumerate(head):
+            _push_from(level + 1, _mem(st.processor.finish()), head, batch.append)
+        if batch:
+            yield batch
 
-    workers = [threading.Thread(target=produce, name="radlog-calibrate-front", daemon=True)]
-    out_q = q
-    if first is not None and callable(prefetch):
-        out_q = queue.Queue(maxsize=queue_size)
+    keep = _keeper(sink)
+    batches = run_ahead(front(), queue_size, "radlog-calibrate-front")
+    if first is None or not callable(prefetch):
+        with closing(batches):  # on an error here, the front thread stops too
+            for batch in batches:
+                for m in batch:
+                    _push_from(0, [m], tail, keep)
+    else:
         consumes = first.consumes
 
-        def prefetch_all() -> None:
-            while not stop.is_set():
-                try:
-                    item = q.get(timeout=0.1)
-                except queue.Empty:
-                    continue
-                if item is _END or isinstance(item, _Failed):
-                    put(out_q, item)
-                    return
-                try:
-                    put(out_q, [(m, prefetch(m) if m.topic in consumes else None) for m in item])
-                except BaseException as err:
-                    put(out_q, _Failed(err))
-                    return
-
-        workers.append(threading.Thread(target=prefetch_all, name="radlog-calibrate-prefetch", daemon=True))
-    keep = _keeper(sink)
-    for w in workers:
-        w.start()
-    try:
-        while True:
+        def prefetched() -> Iterator[list[tuple[MemMessage, Any]]]:
             try:
-                item = out_q.get(timeout=0.5)
-            except queue.Empty:
-                if not all(w.is_alive() for w in workers):
-                    raise CalibrationError("a reading thread of calibrate stopped without a result") from None
-                continue
-            if item is _END:
-                break
-            if isinstance(item, _Failed):
-                raise item.error
-            if out_q is q:
-                for m in item:
-                    _push_from(0, [m], tail, keep)
-                continue
-            for m, pre in item:  # the first tail stage's work on m was begun by the prefetch thread
-                _push_from(1, [m], tail, keep)
-                if m.topic in tail[0].consumes:
-                    _push_from(1, _mem(tail[0].processor.on_prefetched(m, pre)), tail, keep)
-        for level, st in enumerate(tail):
-            _push_from(level + 1, _mem(st.processor.finish()), tail, keep)
-    finally:
-        stop.set()
-        for w in workers:
-            w.join(timeout=5.0)
+                for batch in batches:
+                    yield [(m, prefetch(m) if m.topic in consumes else None) for m in batch]
+            finally:
+                batches.close()  # closed by the thread that runs this generator: the front thread stops too
+
+        with closing(run_ahead(prefetched(), queue_size, "radlog-calibrate-prefetch")) as pairs:
+            for items in pairs:
+                for m, pre in items:  # the first tail stage's work on m was begun by the prefetch thread
+                    _push_from(1, [m], tail, keep)
+                    if m.topic in consumes:
+                        _push_from(1, _mem(first.processor.on_prefetched(m, pre)), tail, keep)
+    for level, st in enumerate(tail):
+        _push_from(level + 1, _mem(st.processor.finish()), tail, keep)
 
 
 def _push_from(level: int, msgs: Iterable[MemMessage], stages: list[ChainStage], sink: Any | None) -> None:

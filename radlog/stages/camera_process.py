@@ -115,7 +115,7 @@ def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: An
         from radlog.radar.dsp import import_torch
 
         import_torch()
-        from radlog.logio.stage import _read_ahead
+        from radlog.logio.stage import run_ahead
         from radlog.stages.detect import DetectStage
 
         stage = DetectStage(replace(detect, radar_detector="none"), source)
@@ -125,7 +125,9 @@ def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: An
             for t_ns, order, k, m in camera_messages(ingest, camera, intrinsics):
                 yield t_ns, order, k, m, (stage.prefetch(cast(Any, m)) if m.topic == Topic.CAMERA_IMAGE else None)
 
-        for t_ns, order, k, m, pre in _read_ahead(prefetched(), 2):  # decode + detector | embedding + messages
+        for t_ns, order, k, m, pre in run_ahead(
+            prefetched(), 2, "radlog-camera-prefetch"
+        ):  # decode + detector | embedding + messages
             outs = [] if m.topic != Topic.CAMERA_IMAGE else list(stage.on_prefetched(cast(Any, m), pre))
             enc = [(o.topic, o.log_time_ns, o.message.SerializeToString()) for o in outs]
             conn.send_bytes(encode_record(Record(t_ns, order, k, m.topic, m.message.SerializeToString(), enc)))

@@ -20,9 +20,7 @@ import heapq
 import json
 import math
 import os
-import queue
 import sys
-import threading
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -31,6 +29,7 @@ from pathlib import Path
 from typing import Any
 
 from radlog.errors import ConfigError, InputError, OutputError
+from radlog.logio.stage import run_ahead
 
 #: Chunk compressions the writer offers.
 COMPRESSIONS: tuple[str, ...] = ("zstd", "lz4", "none")
@@ -220,52 +219,6 @@ def _merge(a: Iterator[_Event], b: Iterator[_Event]) -> Iterator[_Event]:
     return heapq.merge(a, b, key=lambda e: (e.t_ns, e.priority))
 
 
-_DONE = object()
-
-
-def _in_background(items: Iterator[Any], depth: int) -> Iterator[Any]:
-    """Run ``items`` in a worker thread, ``depth`` items ahead (bounded memory), re-raising its errors.
-
-    The DCA1000 read (``readinto``), the lane reorganisation and the message encoding (numpy copies)
-    release the GIL, so they overlap with the chunk compression and writing in the calling thread.
-    """
-    q: queue.Queue[Any] = queue.Queue(maxsize=max(1, depth))
-    stop = threading.Event()
-
-    def put(item: Any) -> bool:
-        while not stop.is_set():
-            try:
-                q.put(item, timeout=0.1)
-                return True
-            except queue.Full:
-                continue
-        return False
-
-    def work() -> None:
-        try:
-            for item in items:
-                if not put(item):
-                    return
-        except BaseException as err:  # handed to the consumer, re-raised there
-            put((_DONE, err))
-            return
-        put((_DONE, None))
-
-    worker = threading.Thread(target=work, name="radlog-ingest-reader", daemon=True)
-    worker.start()
-    try:
-        while True:
-            item = q.get()
-            if isinstance(item, tuple) and len(item) == 2 and item[0] is _DONE:
-                if item[1] is not None:
-                    raise item[1]
-                return
-            yield item
-    finally:
-        stop.set()
-        worker.join(timeout=5)
-
-
 def _warn(message: str) -> None:
     print(f"radlog: warning: {' '.join(message.split())}", file=sys.stderr)
 
@@ -353,7 +306,7 @@ def run_ingest(config: IngestConfig, output: str, *, force: bool = False, quiet:
                     t = frame_time_ns(start_ns, frame.frame_index, period)
                     yield t, encode_adc_frame(frame.iq, t, frame.frame_index, stream_offset=frame.stream_offset)
 
-            for t, msg in _in_background(encoded(), depth=2 * config.frames_per_read):
+            for t, msg in run_ahead(encoded(), 2 * config.frames_per_read, "radlog-ingest-reader"):
 
                 def emit(msg: Any = msg, t: int = t) -> None:
                     out.write(Topic.RADAR_ADC, msg, t)

@@ -164,9 +164,9 @@ def test_threads_option_is_checked() -> None:
 
 
 def test_read_ahead_keeps_order_and_raises_the_readers_error_in_place() -> None:
-    """radlog detect reads ahead on a second thread (radlog.logio.stage._read_ahead)."""
+    """radlog detect reads ahead on a second thread (radlog.logio.stage.run_ahead)."""
     from radlog.errors import LogFormatError
-    from radlog.logio.stage import _read_ahead
+    from radlog.logio.stage import run_ahead
 
     def source():  # type: ignore[no-untyped-def]
         yield from range(50)
@@ -174,10 +174,10 @@ def test_read_ahead_keeps_order_and_raises_the_readers_error_in_place() -> None:
 
     got = []
     with pytest.raises(LogFormatError, match="corrupted"):
-        for m in _read_ahead(source(), 4):
+        for m in run_ahead(source(), 4):
             got.append(m)
     assert got == list(range(50))
-    early = _read_ahead(iter(range(1000)), 2)
+    early = run_ahead(iter(range(1000)), 2)
     assert [next(early) for _ in range(3)] == [0, 1, 2]
     early.close()  # the caller stops: the thread ends
 
