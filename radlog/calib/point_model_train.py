@@ -4,8 +4,8 @@ Recipe (what :func:`train_point_model` does):
 
 1. Simulate captures for the training seeds and scenarios (default parking-lot and street, seeds 1000–1005;
    evaluation uses seeds 0–99), ``seconds`` each, unless the work folder already holds them.
-2. Run ingest → rad → detect on each with the detectors ``radlog calibrate`` uses (the default radar
-   detector, the built-in camera detector): the offsets are those of the detectors at inference.
+2. Run ingest → rad → detect on each with the detectors ``radlog calibrate`` uses (the radar detector of
+   ``radar_detector``, the built-in camera detector): the offsets are those of the detectors at inference.
 3. Associate each radar detection with the labelled object whose 3D box (grown by 0.5 m) holds it, and each
    camera box with the labelled box of IoU ≥ 0.5 (objects cut by the image border left out); the labels give
    each object's 3D centre in the radar frame and, projected, in the image.  Classes are named as the
@@ -49,6 +49,9 @@ class PointModelTrainConfig:
     """Length of each capture (s)."""
     min_samples: int = 30
     """Fewest samples for a class side to be fitted (otherwise the prior stays)."""
+    radar_detector: str = "yolo"
+    """``radlog detect --radar-detector`` of the training logs: the offsets are those of this detector's points
+    (fit it for the detector the shipped discriminator pairs, which is the one calibrate runs)."""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` for an impossible option."""
@@ -60,6 +63,12 @@ class PointModelTrainConfig:
             raise ConfigError(f"--seconds must be > 0, got {self.seconds}")
         if self.min_samples < 1:
             raise ConfigError(f"--min-samples must be >= 1, got {self.min_samples}")
+        from radlog.models.discriminator_train import RADAR_DETECTORS
+
+        if self.radar_detector not in RADAR_DETECTORS:
+            raise ConfigError(
+                f"--radar-detector must be one of {', '.join(RADAR_DETECTORS)}, got '{self.radar_detector}'"
+            )
 
 
 def samples_from_log(det_log: str | Path, labels_path: str | Path) -> tuple[RadarSamples, CameraSamples]:
@@ -171,7 +180,12 @@ def train_point_model(
                 run_simulate(SimulateConfig(scenario=sc), cap, force=True, quiet=True)
             # the detectors calibrate runs: the default radar detector and the built-in camera detector
             log = detections_log(
-                cap, radar_features="none", camera_embedding="crop-cnn-v1", camera_detector="builtin", quiet=True
+                cap,
+                radar_detector=config.radar_detector,
+                radar_features="none",
+                camera_embedding="crop-cnn-v1",
+                camera_detector="builtin",
+                quiet=True,
             )
             r, c = samples_from_log(log, cap / "labels.jsonl")
             radar_parts.append(r)
@@ -188,7 +202,7 @@ def train_point_model(
         "seconds": config.seconds,
         "radar_samples": len(radar.class_name),
         "camera_samples": len(camera.class_name),
-        "radar_detector": "radlog detect default (calibrate's)",
+        "radar_detector": config.radar_detector,
         "camera_detector": "builtin",
         "elapsed_s": 0.0,
         "command": command,

@@ -25,6 +25,14 @@ def discriminator(
     ] = "radlog/models/weights/discriminator.pt",
     epochs: Annotated[int, typer.Option("--epochs", help="Most training epochs.")] = 60,
     threads: Annotated[int, typer.Option("--threads", help="torch CPU threads.")] = 2,
+    radar_detector: Annotated[
+        str,
+        typer.Option(
+            "--radar-detector",
+            help="radlog detect --radar-detector of the training logs: cfar or yolo (recorded in the weights; "
+            "calibrate runs the same detector).",
+        ),
+    ] = "cfar",
     radar_features: Annotated[
         str,
         typer.Option(
@@ -37,7 +45,8 @@ def discriminator(
 ) -> None:
     """Train the common-feature discriminator on simulated parking-lot captures (labels give the pairs).
 
-    Camera boxes for training come from the simulator's labels; radar detections from the detect stage (CFAR).
+    Camera boxes for training come from the simulator's labels; radar detections from the detect stage
+    (--radar-detector).
     The weights hold the embedding pair they were trained on (set by --radar-features / --camera-embedding);
     match refuses logs with other embeddings.
     """
@@ -48,6 +57,7 @@ def discriminator(
         seconds=seconds,
         epochs=epochs,
         threads=threads,
+        radar_detector=radar_detector,
         radar_features=radar_features,
         camera_embedding=camera_embedding,
     )

@@ -27,6 +27,13 @@ def point_model(
     out: Annotated[
         str, typer.Option("--out", help="Point-model JSON to write.")
     ] = "radlog/models/weights/point_model.json",
+    radar_detector: Annotated[
+        str,
+        typer.Option(
+            "--radar-detector",
+            help="radlog detect --radar-detector of the training logs: cfar or yolo (the one calibrate runs).",
+        ),
+    ] = "yolo",
 ) -> None:
     """Fit the point-pair model: per class, where the radar point and the box centre lie from the object's 3D
     centre, and how far they scatter (labels of simulated training captures give the centres)."""
@@ -37,6 +44,7 @@ def point_model(
         seeds=parse_seeds(seeds),
         scenarios=tuple(s.strip() for s in scenarios.split(",") if s.strip()),
         seconds=seconds,
+        radar_detector=radar_detector,
     )
     command = "radlog train point-model " + " ".join(shlex.quote(a) for a in sys.argv[3:])
     model = train_point_model(cfg, work, out, command=command)

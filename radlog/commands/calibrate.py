@@ -29,6 +29,13 @@ def calibrate(
         str,
         typer.Option("--camera-detector", help="Camera detector, as radlog detect takes it (e.g. import:PATH)."),
     ] = "builtin",
+    radar_detector: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            "--radar-detector",
+            help="Radar detector (cfar or yolo); default: the one the discriminator was trained to pair.",
+        ),
+    ] = None,
     online: Annotated[bool, typer.Option("--online", help="Windowed estimates and decalibration test.")] = False,
     window: Annotated[str, typer.Option("--window", help="Online window (e.g. 30s).")] = "30s",
     step: Annotated[str, typer.Option("--step", help="Online step (e.g. 5s).")] = "5s",
@@ -112,7 +119,11 @@ def calibrate(
         )
     cfg = CalibrateConfig(
         ingest=IngestConfig(capture_dir=capture_dir),
-        detect=detect_config_for(camera_detector, load_discriminator(weights)),
+        detect=detect_config_for(
+            camera_detector,
+            load_discriminator(weights),
+            **({} if radar_detector is None else {"radar_detector": radar_detector}),
+        ),
         match=MatchStageConfig(weights=weights, point_model=point_model, time_offset_s=time_offset),
         solve=solve_cfg,
         threads=threads,

@@ -18,10 +18,11 @@ def detect(
         str,
         typer.Option(
             "--radar-detector",
-            help="cfar: CFAR on /radar/rad cubes (and clustering of raw /radar/points point clouds); "
-            "yolo: the learned YOLO-style RAD detector on cubes; none: no radar detections.",
+            help="yolo: the learned YOLO-style RAD detector on /radar/rad cubes; cfar: CFAR on cubes; auto: yolo on "
+            "cubes of the shape its weights were trained on, cfar on others; none: no radar detections (raw "
+            "/radar/points point clouds are clustered in every case).",
         ),
-    ] = "cfar",
+    ] = "auto",
     radar_weights: Annotated[
         str, typer.Option("--radar-weights", help="yolo detector weights (default: the shipped radar_detector.pt).")
     ] = "",

@@ -151,12 +151,26 @@ class DiscriminatorNet(nn.Module):
         return out.squeeze(-1)
 
 
+def detector_family(detector_name: str) -> str:
+    """The ``--radar-detector`` value behind a RadarDetections ``detector`` name: ``cfar-ca`` -> ``cfar``,
+    ``yolo-rad-v1`` -> ``yolo``, ``cluster-dbscan`` -> ``cluster``; empty for an empty name."""
+    if not detector_name:
+        return ""
+    if detector_name.startswith("cfar"):
+        return "cfar"
+    if "yolo" in detector_name:
+        return "yolo"
+    return detector_name.split("-", 1)[0]
+
+
 class Discriminator:
     """A trained :class:`DiscriminatorNet` for one (radar embedding, image embedding) pair."""
 
     def __init__(self, net: DiscriminatorNet, meta: dict[str, Any]) -> None:
         self.net = net.eval()
         self.meta = meta
+        self.radar_detector: str = str(meta.get("radar_detector", "cfar"))
+        """The radar detector whose objects it was trained to pair (weights older than the field: cfar)."""
         self.radar_embedding: str = meta["radar_embedding"]
         self.image_embedding: str = meta["image_embedding"]
         self.radar_dim: int = int(meta["radar_dim"])
@@ -174,6 +188,18 @@ class Discriminator:
             raise ConfigError(
                 f"{source}: embedding sizes {radar_dim} + {image_dim} differ from the discriminator's "
                 f"{self.radar_dim} + {self.image_dim}"
+            )
+
+    def check_detector(self, detector_name: str, source: str) -> None:
+        """Raise :class:`ConfigError` when a log's radar detections (their ``detector`` field) come from another
+        detector than the one the model was trained to pair.  Only the cube detectors it can be trained on (cfar,
+        yolo) are told apart; other names (an empty one, a test log's) pass."""
+        family = detector_family(detector_name)
+        if family in ("cfar", "yolo") and family != self.radar_detector:
+            raise ConfigError(
+                f"{source}: the discriminator was trained to pair {self.radar_detector} detections, the log has "
+                f"{detector_name} ones; run radlog detect --radar-detector {self.radar_detector}, or train one "
+                f"with `radlog train discriminator --radar-detector {family}`"
             )
 
     def probability(self, features: FloatArray) -> FloatArray:
@@ -220,6 +246,7 @@ __all__ = [
     "DiscriminatorNet",
     "ImageSide",
     "RadarSide",
+    "detector_family",
     "load_discriminator",
     "pair_cues",
     "pair_features",

@@ -39,6 +39,9 @@ FloatArray = npt.NDArray[np.float64]
 #: Default training seeds (disjoint from the evaluation seeds 0–99).
 TRAIN_SEEDS: tuple[int, ...] = tuple(range(1000, 1006))
 
+#: Radar detectors a discriminator or point model can be trained on (the detect stage's cube detectors).
+RADAR_DETECTORS: tuple[str, ...] = ("cfar", "yolo")
+
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -64,6 +67,9 @@ class TrainConfig:
     """Seed of the weight initialisation and minibatch order."""
     threads: int = 2
     """torch CPU threads."""
+    radar_detector: str = "cfar"
+    """``radlog detect --radar-detector`` of the training logs: the detector whose objects the model learns to
+    pair (recorded in the weights; ``radlog calibrate`` runs the same one)."""
     radar_features: str = "none"
     """``radlog detect --radar-features`` of the training logs (none: the CFAR detector's cfar-stats-v1)."""
     camera_embedding: str = "crop-hist-hog-v1"
@@ -77,6 +83,10 @@ class TrainConfig:
             raise ConfigError("training seeds must be disjoint from the evaluation seeds 0-99")
         if self.seconds <= 0 or self.epochs < 1 or self.batch_size < 1 or self.learning_rate <= 0:
             raise ConfigError("seconds, epochs, batch size and learning rate must be > 0")
+        if self.radar_detector not in RADAR_DETECTORS:
+            raise ConfigError(
+                f"--radar-detector must be one of {', '.join(RADAR_DETECTORS)}, got '{self.radar_detector}'"
+            )
 
 
 class Samples(NamedTuple):
@@ -95,7 +105,13 @@ class Samples(NamedTuple):
 
 
 def import_csv_from_labels(labels_path: str | Path, out_csv: str | Path, min_visibility: float = 0.3) -> int:
-    """Camera boxes from a simulator's labels.jsonl as an import CSV (TRAINING / BENCHMARK ONLY); returns rows."""
+    """Camera boxes from a simulator's labels.jsonl as an import CSV (TRAINING / BENCHMARK ONLY); returns rows.
+
+    Classes are written as the camera detector names them (a parked car is a ``car``), so that training pairs
+    carry the class cues of inference; a class no detector knows keeps its simulator name.
+    """
+    from radlog.calib.point_model_train import DETECTOR_CLASS
+
     rows = 0
     with Path(out_csv).open("w", newline="") as f:
         w = csv.writer(f)
@@ -109,7 +125,7 @@ def import_csv_from_labels(labels_path: str | Path, out_csv: str | Path, min_vis
                     box = o.get("silhouette_bbox_px")
                     if box is None or float(o.get("visibility", 0.0)) < min_visibility:
                         continue
-                    w.writerow([rec["t_ns"], *box, o["class"], 0.9])
+                    w.writerow([rec["t_ns"], *box, DETECTOR_CLASS.get(o["class"], o["class"]), 0.9])
                     rows += 1
     return rows
 
@@ -117,6 +133,7 @@ def import_csv_from_labels(labels_path: str | Path, out_csv: str | Path, min_vis
 def detections_log(
     capture_dir: str | Path,
     *,
+    radar_detector: str = "cfar",
     radar_features: str = "none",
     camera_embedding: str = "crop-hist-hog-v1",
     camera_detector: str | None = None,
@@ -125,7 +142,8 @@ def detections_log(
 ) -> Path:
     """``capture_dir/det-<embeddings>.mcap``: ingest → rad → detect, made once and reused.
 
-    ``radar_features`` / ``camera_embedding`` are the detect stage's options (they set the embeddings).
+    ``radar_detector`` / ``radar_features`` / ``camera_embedding`` are the detect stage's options (the
+    detector, and the embeddings); a detector other than ``cfar`` is part of the file name.
     ``camera_detector`` None: camera boxes made from the capture's labels (TRAINING ONLY); otherwise a
     ``radlog detect --camera-detector`` value (e.g. ``builtin``), which is then part of the file name.
     """
@@ -134,7 +152,8 @@ def detections_log(
     from radlog.stages.rad import RadStageConfig, run_rad
 
     cap = Path(capture_dir)
-    tag = f"det-{radar_features}-{camera_embedding}" + ("" if camera_detector is None else f"-{camera_detector}")
+    tag = f"det-{radar_features}-{camera_embedding}" + ("" if radar_detector == "cfar" else f"-{radar_detector}")
+    tag += "" if camera_detector is None else f"-{camera_detector}"
     out = cap / f"{tag}.mcap"
     if out.is_file() and not force:
         return out
@@ -148,7 +167,10 @@ def detections_log(
         run_rad(RadStageConfig(), str(a), str(b), quiet=quiet)
         a.unlink()
         det_cfg = DetectStageConfig(
-            camera_detector=camera_detector, radar_features=radar_features, camera_embedding=camera_embedding
+            camera_detector=camera_detector,
+            radar_detector=radar_detector,
+            radar_features=radar_features,
+            camera_embedding=camera_embedding,
         )
         run_detect(det_cfg, str(b), str(out), quiet=quiet)
     finally:
@@ -253,6 +275,7 @@ def fit(
 class TrainReport:
     """What a training run reached (written as the metrics file)."""
 
+    radar_detector: str
     radar_embedding: str
     image_embedding: str
     num_features: int
@@ -298,7 +321,11 @@ def train_discriminator(
             sim = SimulateConfig(scenario=scenario)
             run_simulate(sim, cap, force=True, quiet=True)
         log = detections_log(
-            cap, radar_features=config.radar_features, camera_embedding=config.camera_embedding, quiet=True
+            cap,
+            radar_detector=config.radar_detector,
+            radar_features=config.radar_features,
+            camera_embedding=config.camera_embedding,
+            quiet=True,
         )
         per_seed.append(samples_from_log(log, cap / "labels.jsonl"))
         if not quiet:
@@ -322,6 +349,7 @@ def train_discriminator(
     y_all = np.concatenate([y_tr, y_va])
     net, _ = fit(x_all, y_all, config, epochs=best)
     meta = {
+        "radar_detector": config.radar_detector,
         "radar_embedding": radar_emb,
         "image_embedding": image_emb,
         "radar_dim": int(radar_dim),
@@ -331,6 +359,7 @@ def train_discriminator(
     }
     Discriminator(net, meta).save(out_weights)
     report = TrainReport(
+        radar_detector=config.radar_detector,
         radar_embedding=radar_emb,
         image_embedding=image_emb,
         num_features=int(x_all.shape[1]),
@@ -369,6 +398,7 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 
 
 __all__ = [
+    "RADAR_DETECTORS",
     "TRAIN_SEEDS",
     "Samples",
     "TrainConfig",

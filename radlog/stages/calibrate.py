@@ -362,10 +362,12 @@ class _DetectWithCameraProcess:
 def detect_config_for(camera_detector: str, discriminator: Any, **options: Any) -> DetectStageConfig:
     """The detect stage config whose embeddings are those ``discriminator`` was trained on.
 
-    The radar side: ``cfar-stats-v1`` needs ``radar_features="none"`` (the CFAR detector's own embedding), any
+    The radar side: the detector the discriminator was trained on (``radar_detector`` in ``options``
+    overrides it); ``cfar-stats-v1`` needs ``radar_features="none"`` (the CFAR detector's own embedding), any
     other name the learned features (``auto``).  The camera side: the discriminator's image embedding.
     """
     radar_features = "none" if discriminator.radar_embedding.startswith("cfar-") else "auto"
+    options.setdefault("radar_detector", discriminator.radar_detector)
     return DetectStageConfig(
         camera_detector=camera_detector,
         radar_features=radar_features,

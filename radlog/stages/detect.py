@@ -36,7 +36,7 @@ from radlog.logio.topics import FrameId, Topic
 from radlog.radar.cfar import CfarParams, RadarObjects
 from radlog.radar.pointcloud import ClusterParams, RadarPoints
 
-RADAR_DETECTORS: tuple[str, ...] = ("cfar", "yolo", "none")
+RADAR_DETECTORS: tuple[str, ...] = ("auto", "yolo", "cfar", "none")
 #: Camera detectors (``--camera-detector``); PATH stands for a file.
 CAMERA_DETECTORS: tuple[str, ...] = ("builtin", "builtin:WEIGHTS", "onnx:PATH", "import:PATH", "none")
 #: Field names of the /radar/points clouds this stage writes for detections.
@@ -66,9 +66,10 @@ SPEC = StageSpec(
 class DetectStageConfig:
     """Resolved configuration of ``radlog detect`` (recorded as provenance)."""
 
-    radar_detector: str = "cfar"
-    """cfar: CFAR on /radar/rad cubes and clustering of raw /radar/points; yolo: the learned RAD detector
-    (radlog.models.radar_yolo) on cubes (raw point clouds are still clustered); none: no radar detections."""
+    radar_detector: str = "auto"
+    """yolo: the learned RAD detector (radlog.models.radar_yolo) on cubes (a cube of another shape than its
+    weights' is an error); cfar: CFAR on cubes; auto: yolo on cubes of its weights' shape, cfar on others; none:
+    no radar detections.  Raw /radar/points point clouds are clustered whichever is chosen."""
     radar_weights: str = ""
     """Weights of the yolo radar detector; empty: the shipped radlog/models/weights/radar_detector.pt."""
     radar_features: str = "auto"
@@ -309,6 +310,8 @@ class _CubeWork(NamedTuple):
     """Doppler-pooled power by group size (radlog.models.radar_features.doppler_pooled), shared by the models."""
     found: Any
     """yolo: DecodedBoxes of the cube; cfar: its RadarObjects."""
+    yolo: bool = False
+    """``found`` is the yolo detector's."""
 
 
 class _ImageWork(NamedTuple):
@@ -342,7 +345,7 @@ class DetectStage:
         self._features: Any = None
         self._features_strict = config.radar_features not in ("auto", "none")
         self._features_note = False
-        radar_nets = config.radar_detector == "yolo" or (
+        radar_nets = config.radar_detector in ("yolo", "auto") or (
             config.radar_detector != "none" and config.radar_features != "none"
         )
         if radar_nets or config.camera_detector != "none":
@@ -380,7 +383,7 @@ class DetectStage:
     def _load_radar_models(self) -> None:
         """Load the yolo detector and the 3D-CNN features the config asks for (InputError for bad weights)."""
         cfg = self.config
-        if cfg.radar_detector == "yolo":
+        if cfg.radar_detector in ("yolo", "auto"):
             from radlog.models.radar_yolo import RadarYoloDetector, default_detector_path
 
             self._yolo = RadarYoloDetector.load(cfg.radar_weights or default_detector_path(), cfg.yolo_threshold)
@@ -407,7 +410,10 @@ class DetectStage:
         azimuth_sin = np.asarray(msg.azimuth_sin)
         velocity_mps = np.asarray(msg.velocity_mps)
         pools: dict[int, Any] = {}
-        if self._yolo is not None:
+        use_yolo = self._yolo is not None and (
+            self.config.radar_detector == "yolo" or self._yolo_fits(tuple(power.shape))
+        )
+        if use_yolo:
             from radlog.models.radar_features import doppler_pooled
 
             geo = self._yolo.geo
@@ -427,14 +433,19 @@ class DetectStage:
                 crop = feats.geo.crop_size if feats is not None else FeatureGeometry().crop_size
                 group = max(power.shape[2] // crop, 1)
                 pools[group] = doppler_pooled(power, group)  # the crops' pooling, here rather than after
-        return _CubeWork(msg, power, elevation, range_m, azimuth_sin, velocity_mps, pools, found)
+        return _CubeWork(msg, power, elevation, range_m, azimuth_sin, velocity_mps, pools, found, use_yolo)
+
+    def _yolo_fits(self, shape: tuple[int, ...]) -> bool:
+        """The yolo detector's weights were trained on cubes of ``shape`` (``auto`` runs it only on those)."""
+        geo = self._yolo.geo
+        return shape == (geo.range_bins, geo.azimuth_bins, geo.doppler_bins)
 
     def _radar_objects(self, work: _CubeWork) -> tuple[RadarObjects, str, str]:
         """Second half (caller's thread): (objects, detector name, embedding name) of one detected cube."""
         from radlog.radar.cfar import CFAR_EMBEDDING_NAME
 
         power = work.power
-        if self._yolo is not None:
+        if work.yolo:
             from radlog.models.radar_yolo import DETECTOR_NAME, boxes_to_objects
 
             objects = boxes_to_objects(

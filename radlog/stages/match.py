@@ -119,6 +119,8 @@ class RadarFrame(NamedTuple):
     """``[N, Dr]``."""
     embedding_name: str
     track_id: npt.NDArray[np.int64]
+    detector: str = ""
+    """The message's ``detector`` ("cfar-ca", "yolo-rad-v1", ...; empty when unknown)."""
 
 
 class ImageFrame(NamedTuple):
@@ -159,6 +161,7 @@ def decode_radar_detections(msg: Any, log_time_ns: int) -> RadarFrame:
         emb,
         msg.embedding_name,
         np.full(n, -1, dtype=np.int64),
+        msg.detector,
     )
 
 
@@ -350,6 +353,7 @@ class MatchEngine:
         self.model.check(
             frame.embedding_name, frame.embedding.shape[1], image.embedding_name, image.embedding.shape[1], self.source
         )
+        self.model.check_detector(frame.detector, self.source)
         self._checked = True
 
     def _match(self, frame: RadarFrame, image: ImageFrame, target_ns: int) -> list[OutMessage]:

@@ -110,6 +110,27 @@ def test_train_config_rejects_evaluation_seeds() -> None:
         TrainConfig(seeds=(5, 1000)).validate()
 
 
+def test_train_config_radar_detector() -> None:
+    TrainConfig(radar_detector="yolo").validate()
+    with pytest.raises(ConfigError, match="--radar-detector"):
+        TrainConfig(radar_detector="none").validate()
+
+
+def test_radar_detector_recorded_in_weights(tmp_path: Path) -> None:
+    """The detector a model was trained to pair travels in its weights; weights without it mean cfar."""
+    from radlog.models.discriminator import DiscriminatorNet
+    from radlog.stages.calibrate import detect_config_for
+
+    meta = {"radar_embedding": "r", "image_embedding": "i", "radar_dim": 1, "image_dim": 1, "num_features": 3}
+    meta["hidden"] = [4]
+    for recorded, expected in (({"radar_detector": "yolo"}, "yolo"), ({}, "cfar")):
+        Discriminator(DiscriminatorNet(3, (4,)), {**meta, **recorded}).save(tmp_path / "d.pt")
+        model = load_discriminator(tmp_path / "d.pt")
+        assert model.radar_detector == expected
+        assert detect_config_for("builtin", model).radar_detector == expected
+        assert detect_config_for("builtin", model, radar_detector="cfar").radar_detector == "cfar"
+
+
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped weights")
 def test_shipped_weights_and_metrics() -> None:
     model = load_discriminator()

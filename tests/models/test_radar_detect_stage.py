@@ -81,15 +81,25 @@ def test_yolo_detections_carry_3dcnn_features_and_find_the_cars(
 def test_cfar_detections_get_the_3dcnn_embedding_too(street_rad: tuple[Path, list[np.ndarray]], tmp_path: Path) -> None:
     rad, _ = street_rad
     out = tmp_path / "cfar.mcap"
-    result = CliRunner().invoke(app, ["detect", str(rad), "-o", str(out), "-q"])
+    result = CliRunner().invoke(app, ["detect", str(rad), "-o", str(out), "--radar-detector", "cfar", "-q"])
     assert result.exit_code == 0, result.stderr
     msg = _detections(out)[0]
     assert msg.detector == "cfar-ca" and msg.embedding_name == EMBEDDING_NAME  # type: ignore[attr-defined]
     assert all(len(d.embedding) == FeatureGeometry().embedding_dim for d in msg.detections)  # type: ignore[attr-defined]
     out2 = tmp_path / "cfar-own.mcap"
-    result = CliRunner().invoke(app, ["detect", str(rad), "-o", str(out2), "--radar-features", "none", "-q"])
+    args = ["detect", str(rad), "-o", str(out2), "--radar-detector", "cfar", "--radar-features", "none", "-q"]
+    result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.stderr
     assert _detections(out2)[0].embedding_name == "cfar-stats-v1"  # type: ignore[attr-defined]
+
+
+def test_auto_runs_yolo_on_the_trained_cube_shape(street_rad: tuple[Path, list[np.ndarray]], tmp_path: Path) -> None:
+    """The default detector (auto) is yolo on cubes of its weights' shape (other shapes: tests/stages/test_detect)."""
+    rad, _ = street_rad
+    out = tmp_path / "auto.mcap"
+    result = CliRunner().invoke(app, ["detect", str(rad), "-o", str(out), "-q"])
+    assert result.exit_code == 0, result.stderr
+    assert {m.detector for m in _detections(out)} == {"yolo-rad-v1"}  # type: ignore[attr-defined]
 
 
 def test_bad_weights_exit_2(street_rad: tuple[Path, list[np.ndarray]], tmp_path: Path) -> None:

@@ -28,7 +28,7 @@ def default_signals() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-SIM_ARGS = ["--scenario", "parking-lot", "--seed", "5", "--seconds", "1", "--width", "320", "--height", "180"]
+SIM_ARGS = ["--scenario", "parking-lot", "--seed", "8", "--seconds", "1", "--width", "320", "--height", "180"]
 #: Solve settings that reach a result on the tiny capture's few dozen pairs.
 SOLVE_ARGS = ["--sampling", "all", "--min-points", "4"]
 SOURCE_DATE_EPOCH = "1750000000"
