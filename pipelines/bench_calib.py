@@ -183,6 +183,7 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         "translation_error_cm": 100 * translation_error_m(t, t_gt),
         "match_precision": s.precision if s else None,
         "match_recall": s.recall if s else None,
+        "match_recall_uncut": s.recall_uncut if s else None,
         "pairs": len(df),
         "num_points": ext["num_points"],
         "num_inliers": ext["num_inliers"],
@@ -221,13 +222,14 @@ def main(argv: list[str] | None = None) -> int:
         res = bench_seed(seed, args)
         results.append(res)
         print(json.dumps(res, indent=2), file=sys.stderr)
-    print("| seed | rot err (deg) | trans err (cm) | match P | match R | pairs | points | inliers | "
+    print("| seed | rot err (deg) | trans err (cm) | match P | match R (uncut boxes) | pairs | points | inliers | "
           "MARE all/inl (px) | RMSRE all/inl (px) | floor (px) | OpenCV rot (deg) | wall (s) |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in results:
         cvs = ", ".join(f"{k}: {v['rotation_error_deg']:.3f}" if v else f"{k}: fail" for k, v in r["opencv"].items())
         print(f"| {r['seed']} | {r['rotation_error_deg']:.3f} | {r['translation_error_cm']:.2f} | "
-              f"{r['match_precision']:.3f} | {r['match_recall']:.3f} | {r['pairs']} | {r['num_points']} | "
+              f"{r['match_precision']:.3f} | {r['match_recall']:.3f} ({r['match_recall_uncut']:.3f}) | "
+              f"{r['pairs']} | {r['num_points']} | "
               f"{r['num_inliers']} | {r['mare_px']['all']:.2f}/{r['mare_px']['inliers']:.2f} | "
               f"{r['rmsre_px']['all']:.2f}/{r['rmsre_px']['inliers']:.2f} | {r['noise_floor_rms_px']:.2f} | {cvs} | "
               f"{r['calibrate_wall_s']:.1f} |")  # fmt: skip

@@ -315,7 +315,7 @@ class MatchEngine:
                 outs.append(out)
         return outs
 
-    def _cut_by_border(self, boxes_px: FloatArray) -> npt.NDArray[np.bool_]:
+    def cut_by_border(self, boxes_px: FloatArray) -> npt.NDArray[np.bool_]:
         """``[K]`` boxes ``[K, 4]`` within ``border_margin_px`` of the image border (cut by it)."""
         margin = self.config.match.border_margin_px
         width, height = getattr(self.intrinsics, "width", 0), getattr(self.intrinsics, "height", 0)
@@ -334,7 +334,7 @@ class MatchEngine:
         if entry is None:
             return None
         ok = self.voter.confirmed(entry.camera_tracks, entry.xy_m, entry.frame.t_ns * 1e-9)
-        ok &= ~self._cut_by_border(entry.image.boxes_px[entry.cols])
+        ok &= ~self.cut_by_border(entry.image.boxes_px[entry.cols])
         rows, cols = entry.rows[ok], entry.cols[ok]
         if rows.size == 0:
             return None
@@ -507,6 +507,11 @@ class MatchScore(NamedTuple):
     """Object instances (per paired frame) with both a radar detection and a box."""
     recalled: int
     """Matchable instances with a correct correspondence."""
+    matchable_uncut: int = 0
+    """Of the matchable instances, those whose box the image border does not cut (the only ones that can yield a
+    correspondence: ``border_margin_px``)."""
+    recalled_uncut: int = 0
+    """Of those, the ones with a correct correspondence."""
 
     @property
     def precision(self) -> float:
@@ -518,14 +523,25 @@ class MatchScore(NamedTuple):
         """recalled / matchable (NaN when nothing was matchable)."""
         return self.recalled / self.matchable if self.matchable else math.nan
 
+    @property
+    def recall_uncut(self) -> float:
+        """recalled_uncut / matchable_uncut (NaN when none)."""
+        return self.recalled_uncut / self.matchable_uncut if self.matchable_uncut else math.nan
+
 
 class MatchScorer:
     """Collects, per paired frame, what was matchable and what was matched (hook + emitted pairs)."""
 
-    def __init__(self, truth: GroundTruth) -> None:
+    def __init__(
+        self, truth: GroundTruth, cut_by_border: Callable[[FloatArray], npt.NDArray[np.bool_]] | None = None
+    ) -> None:
         self.truth = truth
+        self.cut_by_border = cut_by_border
+        """``[K, 4]`` boxes -> ``[K]`` cut by the image border (the engine's rule); None: no box is cut."""
         self.matchable = 0
+        self.matchable_uncut = 0
         self._frames: dict[tuple[int, int], tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]] = {}
+        self._uncut: set[tuple[int, int]] = set()
 
     def hook(self, frame: RadarFrame, image: ImageFrame, features: FloatArray) -> None:
         """A :data:`FrameHook`: count the matchable objects of the frame pair."""
@@ -533,6 +549,10 @@ class MatchScorer:
         cid = self.truth.camera_ids(image)
         both = set(rid[rid >= 0].tolist()) & set(cid[cid >= 0].tolist())
         self.matchable += len(both)
+        cut = self.cut_by_border(image.boxes_px) if self.cut_by_border is not None else np.zeros(cid.shape, bool)
+        uncut = both & set(cid[(cid >= 0) & ~cut].tolist())
+        self.matchable_uncut += len(uncut)
+        self._uncut.update((frame.frame_index, int(o)) for o in uncut)
         self._frames[(frame.frame_index, image.t_ns)] = (rid, cid)
 
     def score(self, emitted: list[tuple[RadarFrame, ImageFrame, Any, Any]]) -> MatchScore:
@@ -548,7 +568,8 @@ class MatchScorer:
                 if rid[r] >= 0 and rid[r] == cid[c]:
                     correct += 1
                     recalled.add((frame.frame_index, int(rid[r])))
-        return MatchScore(pairs, correct, self.matchable, len(recalled))
+        uncut = len(recalled & self._uncut)
+        return MatchScore(pairs, correct, self.matchable, len(recalled), self.matchable_uncut, uncut)
 
 
 def find_labels(input_path: str, labels: str | None) -> Path | None:
@@ -582,6 +603,8 @@ def make_engine(config: MatchStageConfig, source: str, labels: Path | None) -> t
     model = load_discriminator(config.weights)
     scorer = MatchScorer(GroundTruth(labels)) if labels is not None else None
     engine = MatchEngine(config, source, model, hook=scorer.hook if scorer is not None else None)
+    if scorer is not None:
+        scorer.cut_by_border = engine.cut_by_border
     engine.keep_emitted = scorer is not None
     return engine, scorer
 
@@ -648,7 +671,8 @@ def format_summary(run: MatchRun, labels_note: str | None = None) -> str:
         s = run.score
         lines.append(
             f"match vs labels{f' ({labels_note})' if labels_note else ''}: precision {s.precision:.3f} "
-            f"({s.correct}/{s.pairs}), recall {s.recall:.3f} ({s.recalled}/{s.matchable} matchable object-frames)"
+            f"({s.correct}/{s.pairs}), recall {s.recall:.3f} ({s.recalled}/{s.matchable} matchable object-frames; "
+            f"{s.recall_uncut:.3f} of the {s.matchable_uncut} whose box the image border does not cut)"
         )
     return "\n".join(lines)
 

@@ -139,3 +139,22 @@ def test_shipped_weights_and_metrics() -> None:
     assert metrics["image_embedding"] == model.image_embedding
     assert not set(metrics["seeds"]) & set(range(100))
     assert metrics["val_auc"] > 0.8
+
+
+def test_detector_family_and_check(tmp_path: Path) -> None:
+    """match refuses detections of the other trainable detector; names it cannot place pass."""
+    from radlog.models.discriminator import DiscriminatorNet, detector_family
+
+    assert [detector_family(n) for n in ("cfar-ca", "cfar-os", "yolo-rad-v1", "cluster-dbscan", "")] == [
+        "cfar",
+        "cfar",
+        "yolo",
+        "cluster",
+        "",
+    ]
+    meta = {"radar_embedding": "r", "image_embedding": "i", "radar_dim": 1, "image_dim": 1, "num_features": 3}
+    model = Discriminator(DiscriminatorNet(3, (4,)), {**meta, "hidden": [4], "radar_detector": "yolo"})
+    for ok in ("yolo-rad-v1", "synth", ""):
+        model.check_detector(ok, "log")
+    with pytest.raises(ConfigError, match="trained to pair yolo detections, the log has cfar-ca"):
+        model.check_detector("cfar-ca", "log")

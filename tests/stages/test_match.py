@@ -194,3 +194,21 @@ def test_match_bad_options(tmp_path: Path) -> None:
     assert res.exit_code == 2
     res = CliRunner().invoke(app, ["match", str(tmp_path / "x.mcap"), "-o", str(tmp_path / "y"), "--weights", "n.pt"])
     assert res.exit_code == 2
+
+
+def test_recall_counts_boxes_cut_by_the_border_apart(weights: Path, tmp_path: Path) -> None:
+    """A box cut by the image border yields no correspondence: the score's second recall leaves those out."""
+    from dataclasses import replace
+
+    log = write_synthetic_log(tmp_path / "det.mcap", seed=3)
+    base = MatchStageConfig(weights=str(weights))
+    scores = {}
+    for margin in (-1.0, 2.0, 1e6):
+        cfg = replace(base, match=replace(base.match, border_margin_px=margin))
+        score = run_match(cfg, str(log), str(tmp_path / f"p{margin}.mcap"), quiet=True).score
+        assert score is not None
+        scores[margin] = score
+    keep_all, default, cut_all = scores[-1.0], scores[2.0], scores[1e6]
+    assert (keep_all.matchable_uncut, keep_all.recalled_uncut) == (keep_all.matchable, keep_all.recalled)
+    assert default.matchable_uncut <= default.matchable and default.recalled_uncut <= default.recalled
+    assert cut_all.pairs == 0 and cut_all.matchable_uncut == 0 and cut_all.matchable == keep_all.matchable
