@@ -24,13 +24,13 @@ nice -n 10 radlog train radar-features --seeds 1000-1023 --eval-seeds 0-3 --cach
 
 # --- matching: the common-feature discriminator (embeddings radar-3dcnn-v1 + crop-cnn-v1: needs the models above)
 # Detect logs of seeds 1000-1005 (8 s each); positives and negatives from the simulator's object ids
-# (training labels only); validation on seed 1005. `radlog calibrate` selects the detect embeddings this
-# model was trained on.
+# (training labels only); validation on seed 1005. The radar objects are the YOLO detector's (needs its weights
+# above). `radlog calibrate` runs the radar detector and the detect embeddings this model was trained on.
 DISC_WORK="${DISC_WORK:-${TMPDIR:-/tmp}/radlog-discriminator-train}"
 nice -n 10 radlog train discriminator --seeds 1000-1005 --seconds 8 --epochs 60 --threads 2 \
-  --radar-features auto --camera-embedding crop-cnn-v1 --work "$DISC_WORK" --out "$W/discriminator.pt"
+  --radar-detector yolo --radar-features auto --camera-embedding crop-cnn-v1 --work "$DISC_WORK" --out "$W/discriminator.pt"
 
-# --- the point-pair model (point-model-v1: plain JSON): per class, where CFAR's radar point and the built-in
+# --- the point-pair model (point-model-v1: plain JSON): per class, where the YOLO radar point and the built-in
 # camera detector's box centre lie from the object's 3D centre, and their spreads. Detect logs of parking-lot and
 # street seeds 1000-1005 (8 s each; the parking-lot captures are shared with the discriminator's work folder).
 PM_WORK="${PM_WORK:-${TMPDIR:-/tmp}/radlog-point-model-train}"
@@ -39,4 +39,4 @@ for s in 1000 1001 1002 1003 1004 1005; do
   [ -e "$PM_WORK/parking-lot-$s" ] || ln -s "$(cd "$DISC_WORK" && pwd)/parking-lot-$s" "$PM_WORK/parking-lot-$s"
 done
 nice -n 10 radlog train point-model --seeds 1000-1005 --scenarios parking-lot,street --seconds 8 \
-  --work "$PM_WORK" --out "$W/point_model.json"
+  --radar-detector yolo --work "$PM_WORK" --out "$W/point_model.json"
