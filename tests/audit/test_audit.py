@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import subprocess
 import sys
@@ -12,6 +11,7 @@ from typing import Any
 import numpy as np
 import polars as pl
 import pytest
+from _testload import load_helper
 
 from radlog.audit.core import AuditConfig, AuditRow, audit_log, drift_verdict, extrinsic_difference
 from radlog.audit.engine import AuditRun, audit_table, expand_inputs, format_summary, run_audit, write_table
@@ -19,15 +19,7 @@ from radlog.errors import InputError
 
 
 def _synth_log() -> Any:
-    name = "radlog_tests_synth_log"
-    if name not in sys.modules:
-        path = Path(__file__).parents[1] / "export" / "synth_log.py"
-        spec = importlib.util.spec_from_file_location(name, path)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    return load_helper("radlog_tests_synth_log", "export/synth_log.py")
 
 
 sl = _synth_log()

@@ -9,15 +9,13 @@ failure seen on real logs — and the defaults do not.
 
 from __future__ import annotations
 
-import importlib.util
 import math
-import sys
-from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 import pytest
+from _testload import load_helper
 
 from radlog.calib.online import (
     ChangeDetector,
@@ -43,14 +41,7 @@ FloatArray = npt.NDArray[np.float64]
 
 
 def _synth():  # type: ignore[no-untyped-def]
-    name = "radlog_tests_synth_pairs"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name("synth_pairs.py"))
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    return load_helper("radlog_tests_synth_pairs", "calib/synth_pairs.py")
 
 
 SIGMA_ROT = math.radians(0.08)

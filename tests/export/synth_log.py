@@ -8,26 +8,16 @@ the pairs, images, a range-azimuth heatmap, camera boxes, a nominal /tf_static a
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
-import sys
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from _testload import load_helper
 
 
 def load_synth_pairs() -> Any:
-    name = "radlog_tests_synth_pairs"
-    if name not in sys.modules:
-        path = Path(__file__).parents[1] / "calib" / "synth_pairs.py"
-        spec = importlib.util.spec_from_file_location(name, path)
-        if spec is None or spec.loader is None:
-            raise ImportError(path)
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    return load_helper("radlog_tests_synth_pairs", "calib/synth_pairs.py")
 
 
 @dataclasses.dataclass(frozen=True)

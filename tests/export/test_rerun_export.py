@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import os
 import subprocess
@@ -12,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from _testload import load_helper
 
 from radlog.export.views import (
     R_AXES_CAMERA_RADAR,
@@ -28,14 +28,7 @@ from radlog.vision.intrinsics import CameraIntrinsics
 
 
 def _synth_log() -> Any:
-    name = "radlog_tests_synth_log"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name("synth_log.py"))
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    return load_helper("radlog_tests_synth_log", "export/synth_log.py")
 
 
 sl = _synth_log()

@@ -8,9 +8,7 @@ in-process: the outcome must be the stage's normal result or a :class:`RadlogErr
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import math
-import sys
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
@@ -18,6 +16,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from _testload import load_helper
 from fuzz_strategies import byte_mutations
 from fuzz_support import outcome, stage_examples
 from hypothesis import given, settings
@@ -28,16 +27,6 @@ from radlog.logio import open_log, open_output
 from radlog.radar.config import awr1843_default_config
 
 TESTS = Path(__file__).parents[1]
-
-
-def _load(name: str, path: Path) -> Any:
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, path)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
 
 
 START_NS = 1_765_598_449_000_000_000
@@ -96,7 +85,7 @@ def _pairs_log(path: Path) -> None:
     from radlog.logio.topics import Topic
     from radlog.vision.intrinsics import to_foxglove_calibration
 
-    sp = _load("radlog_tests_synth_pairs", TESTS / "calib" / "synth_pairs.py")
+    sp = load_helper("radlog_tests_synth_pairs", "calib/synth_pairs.py")
     stream = sp.make_stream(3, duration_s=2.0, per_frame=4, outlier_fraction=0.2)
     df = validate_pairs(stream.table)
     t0 = int(df["timestamp_ns"].min())
@@ -169,7 +158,7 @@ def logs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, bytes]:
     _capture(d / "cap")
     run_ingest(IngestConfig(str(d / "cap"), compression="none"), str(d / "adc.mcap"), quiet=True)
     _run_rad(str(d / "adc.mcap"), str(d / "rad.mcap"))
-    synth = _load("radlog_tests_synth_detections", TESTS / "stages" / "synth_detections.py")
+    synth = load_helper("radlog_tests_synth_detections", "stages/synth_detections.py")
     meta = load_discriminator(None).meta
     synth.write_synthetic_log(d / "det0.mcap", seconds=0.5, radar_embedding=meta["radar_embedding"],
                               image_embedding=meta["image_embedding"], labels=False)  # fmt: skip

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
+from _testload import load_helper
 
 from radlog.errors import ConfigError, InputError
 from radlog.models.radar_features import ARCH as FEATURES_ARCH
@@ -27,17 +28,7 @@ from radlog.models.radar_yolo import (
 
 
 def _helpers():  # type: ignore[no-untyped-def]
-    import importlib.util
-    import sys
-
-    name = "radlog_tests_radar_helpers"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).parent / "_radar_helpers.py")
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    return load_helper("radlog_tests_radar_helpers", "models/_radar_helpers.py")
 
 
 street_frames = _helpers().street_frames

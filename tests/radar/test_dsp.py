@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from _testload import load_helper
 
 from radlog.errors import ConfigError
 from radlog.radar.config import AntennaGeometry, RadarConfig, awr1843_default_config
@@ -16,14 +14,7 @@ from radlog.radar.dsp import RadParams, RadProcessor, array_layout, peak_index, 
 
 
 def _load_pointtarget():  # type: ignore[no-untyped-def]
-    name = "radlog_tests_pointtarget"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).with_name("pointtarget.py"))
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    return load_helper("radlog_tests_pointtarget", "radar/pointtarget.py")
 
 
 pt = _load_pointtarget()

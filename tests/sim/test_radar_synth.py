@@ -2,13 +2,13 @@
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from _testload import load_helper
 
 from radlog.radar.config import awr1843_default_config
 from radlog.radar.dsp import RadParams, RadProcessor, peak_index
@@ -36,10 +36,7 @@ def _small_cfg():  # type: ignore[no-untyped-def]
 def _pointtarget():  # type: ignore[no-untyped-def]
     if not _PT.is_file():
         pytest.skip("exact point-target reference (tests/radar/pointtarget.py) not present")
-    spec = importlib.util.spec_from_file_location("_pointtarget_ref", _PT)
-    mod = importlib.util.module_from_spec(spec)  # type: ignore[arg-type]
-    spec.loader.exec_module(mod)  # type: ignore[union-attr]
-    return mod
+    return load_helper("radlog_tests_pointtarget", "radar/pointtarget.py")
 
 
 @pytest.mark.parametrize(

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
-import sys
 from pathlib import Path
 
 import cv2
 import numpy as np
 import polars as pl
 import pytest
+from _testload import load_helper
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from typer.testing import CliRunner
 
@@ -27,15 +26,7 @@ from radlog.stages.ingest_points import PointIngestConfig, is_vod_capture, run_i
 
 
 def _load_pointtarget():  # type: ignore[no-untyped-def]
-    name = "radlog_tests_pointtarget"
-    if name not in sys.modules:
-        path = Path(__file__).parents[1] / "radar" / "pointtarget.py"
-        spec = importlib.util.spec_from_file_location(name, path)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    return load_helper("radlog_tests_pointtarget", "radar/pointtarget.py")
 
 
 pt = _load_pointtarget()

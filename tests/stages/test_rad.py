@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import json
 import os
 import subprocess
@@ -12,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _testload import load_helper
 from foxglove_schemas_protobuf.CameraCalibration_pb2 import CameraCalibration
 from typer.testing import CliRunner
 
@@ -24,15 +24,7 @@ from radlog.stages.rad import decode_cube, heatmap_mono8
 
 
 def _load_pointtarget():  # type: ignore[no-untyped-def]
-    name = "radlog_tests_pointtarget"
-    if name not in sys.modules:
-        path = Path(__file__).parents[1] / "radar" / "pointtarget.py"
-        spec = importlib.util.spec_from_file_location(name, path)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    return load_helper("radlog_tests_pointtarget", "radar/pointtarget.py")
 
 
 pt = _load_pointtarget()

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import json
 import math
 import os
@@ -16,6 +15,7 @@ import numpy as np
 import polars as pl
 import pytest
 import yaml
+from _testload import load_helper
 from typer.testing import CliRunner
 
 from radlog.calib.pairs_table import pairs_to_messages, validate_pairs, write_pairs
@@ -32,15 +32,7 @@ from radlog.vision.intrinsics import to_foxglove_calibration, write_ros_camera_i
 
 
 def _synth():  # type: ignore[no-untyped-def]
-    name = "radlog_tests_synth_pairs"
-    if name not in sys.modules:
-        path = Path(__file__).parents[1] / "calib" / "synth_pairs.py"
-        spec = importlib.util.spec_from_file_location(name, path)
-        assert spec is not None and spec.loader is not None
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
+    return load_helper("radlog_tests_synth_pairs", "calib/synth_pairs.py")
 
 
 sp = _synth()
