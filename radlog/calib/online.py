@@ -587,11 +587,7 @@ class ChangeDetector:
             raise InputError("change-point test without a reference")
         if cfg.statistic == "glr":
             return self._test_glr(est, ref)
-        x, cov, xi = self._deviation(est, ref)
-        root = np.sqrt(self._scales)
-        d2 = normalised_deviation_sq(x, cov * np.outer(root, root))
-        rot_deg = math.degrees(float(np.linalg.norm(xi[:3])))
-        trans_cm = 100.0 * float(np.linalg.norm(xi[3:]))
+        x, cov, d2, rot_deg, trans_cm = self._measure(est, ref)
         if self._s == 0.0 and math.isfinite(d2):
             self._history.append(_axis_ratios(x, cov))
             self._update_scale()
@@ -611,30 +607,21 @@ class ChangeDetector:
         self._change_ns = self._last_zero_ns if self._last_zero_ns is not None else est.t_ns
         self._alarm_ns = est.t_ns
         status = self._status(d2, rot_deg, trans_cm, alarm=True)
-        if cfg.reference == "running":  # restart: a new reference from the blocks after the change
-            self._s = 0.0
-            self._ref_windows = []
-            self._ref = None
-            self._wait_until_ns = est.t_ns  # blocks up to the alarm may mix the old and the new mount
-            self._last_zero_ns = None
-            self.epoch += 1
+        if cfg.reference == "running":
+            self._restart(est.t_ns)
         else:  # the nominal stays: one alarm per excursion of S above the threshold
             self._above = True
         return status
 
     def _test_glr(self, est: PoseEstimate, ref: PoseEstimate) -> ChangeStatus:
         cfg = self.config
-        x, cov, xi = self._deviation(est, ref)
-        root = np.sqrt(self._scales)
-        d2 = normalised_deviation_sq(x, cov * np.outer(root, root))
-        rot_deg = math.degrees(float(np.linalg.norm(xi[:3])))
-        trans_cm = 100.0 * float(np.linalg.norm(xi[3:]))
+        x, cov, d2, rot_deg, trans_cm = self._measure(est, ref)
         if self.in_control and math.isfinite(d2):
             self._history.append(_axis_ratios(x, cov))
             self._update_scale()
             root = np.sqrt(self._scales)
-            d2 = normalised_deviation_sq(x, cov * np.outer(root, root))
-        self._s, m = self._glr(est, ref, x, root)
+            d2 = normalised_deviation_sq(x, cov * np.outer(root, root))  # at the scales this block updated
+        self._s, m = self._glr(est, ref, x, np.sqrt(self._scales))
         self._prev_t_ns.append(est.t_ns)
         del self._prev_t_ns[: -(cfg.glr_blocks + 1)]
         above = self._s > cfg.glr_level
@@ -655,17 +642,29 @@ class ChangeDetector:
             self._change_ns = self._last_zero_ns if self._last_zero_ns is not None else self._window[-m][0]
         self._alarm_ns = est.t_ns
         status = self._status(d2, rot_deg, trans_cm, alarm=True)
-        if cfg.reference == "running":  # restart: a new reference from the blocks after the change
-            self._s = 0.0
-            self._above = False
-            self._ref_windows = []
-            self._ref = None
-            self._window = []
-            self._prev_t_ns = []
-            self._wait_until_ns = est.t_ns
-            self._last_zero_ns = None
-            self.epoch += 1
+        if cfg.reference == "running":
+            self._restart(est.t_ns)
         return status
+
+    def _measure(self, est: PoseEstimate, ref: PoseEstimate) -> tuple[FloatArray, FloatArray, float, float, float]:
+        """``(x, Σ, d², rotation °, translation cm)`` of a block against the reference: its deviation and
+        covariance (:meth:`_deviation`), ``d²`` at the current noise scales, and the size of the deviation."""
+        x, cov, xi = self._deviation(est, ref)
+        root = np.sqrt(self._scales)
+        d2 = normalised_deviation_sq(x, cov * np.outer(root, root))
+        return x, cov, d2, math.degrees(float(np.linalg.norm(xi[:3]))), 100.0 * float(np.linalg.norm(xi[3:]))
+
+    def _restart(self, alarm_ns: int) -> None:
+        """Running reference, after an alarm: a new reference (and a fresh statistic) from the blocks after it."""
+        self._s = 0.0
+        self._above = False
+        self._ref_windows = []
+        self._ref = None
+        self._window = []  # the GLR's (empty for the CUSUM)
+        self._prev_t_ns = []
+        self._wait_until_ns = alarm_ns  # blocks up to the alarm may mix the old and the new mount
+        self._last_zero_ns = None
+        self.epoch += 1
 
     def _status(self, d2: float, rot_deg: float, trans_cm: float, *, alarm: bool) -> ChangeStatus:
         return ChangeStatus(
