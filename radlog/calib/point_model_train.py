@@ -63,12 +63,9 @@ class PointModelTrainConfig:
             raise ConfigError(f"--seconds must be > 0, got {self.seconds}")
         if self.min_samples < 1:
             raise ConfigError(f"--min-samples must be >= 1, got {self.min_samples}")
-        from radlog.models.discriminator_train import RADAR_DETECTORS
+        from radlog.models.discriminator import check_trainable_radar_detector
 
-        if self.radar_detector not in RADAR_DETECTORS:
-            raise ConfigError(
-                f"--radar-detector must be one of {', '.join(RADAR_DETECTORS)}, got '{self.radar_detector}'"
-            )
+        check_trainable_radar_detector(self.radar_detector)
 
 
 def samples_from_log(det_log: str | Path, labels_path: str | Path) -> tuple[RadarSamples, CameraSamples]:

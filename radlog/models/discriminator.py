@@ -151,6 +151,17 @@ class DiscriminatorNet(nn.Module):
         return out.squeeze(-1)
 
 
+#: The radar detectors a discriminator (or a point model) is trained on, which :meth:`Discriminator.check_detector`
+#: tells apart (the detect stage's cube detectors).
+TRAINABLE_RADAR_DETECTORS: tuple[str, ...] = ("cfar", "yolo")
+
+
+def check_trainable_radar_detector(name: str) -> None:
+    """Raise :class:`ConfigError` when ``name`` is not one of :data:`TRAINABLE_RADAR_DETECTORS`."""
+    if name not in TRAINABLE_RADAR_DETECTORS:
+        raise ConfigError(f"--radar-detector must be one of {', '.join(TRAINABLE_RADAR_DETECTORS)}, got '{name}'")
+
+
 def detector_family(detector_name: str) -> str:
     """The ``--radar-detector`` value behind a RadarDetections ``detector`` name: ``cfar-ca`` -> ``cfar``,
     ``yolo-rad-v1`` -> ``yolo``, ``cluster-dbscan`` -> ``cluster``; empty for an empty name."""
@@ -195,7 +206,7 @@ class Discriminator:
         detector than the one the model was trained to pair.  Only the cube detectors it can be trained on (cfar,
         yolo) are told apart; other names (an empty one, a test log's) pass."""
         family = detector_family(detector_name)
-        if family in ("cfar", "yolo") and family != self.radar_detector:
+        if family in TRAINABLE_RADAR_DETECTORS and family != self.radar_detector:
             raise ConfigError(
                 f"{source}: the discriminator was trained to pair {self.radar_detector} detections, the log has "
                 f"{detector_name} ones; run radlog detect --radar-detector {self.radar_detector}, or train one "
@@ -242,10 +253,12 @@ __all__ = [
     "CUE_CLASSES",
     "CUE_NAMES",
     "DEFAULT_WEIGHTS",
+    "TRAINABLE_RADAR_DETECTORS",
     "Discriminator",
     "DiscriminatorNet",
     "ImageSide",
     "RadarSide",
+    "check_trainable_radar_detector",
     "detector_family",
     "load_discriminator",
     "pair_cues",

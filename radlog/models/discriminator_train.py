@@ -39,9 +39,6 @@ FloatArray = npt.NDArray[np.float64]
 #: Default training seeds (disjoint from the evaluation seeds 0–99).
 TRAIN_SEEDS: tuple[int, ...] = tuple(range(1000, 1006))
 
-#: Radar detectors a discriminator or point model can be trained on (the detect stage's cube detectors).
-RADAR_DETECTORS: tuple[str, ...] = ("cfar", "yolo")
-
 
 @dataclass(frozen=True)
 class TrainConfig:
@@ -83,10 +80,9 @@ class TrainConfig:
             raise ConfigError("training seeds must be disjoint from the evaluation seeds 0-99")
         if self.seconds <= 0 or self.epochs < 1 or self.batch_size < 1 or self.learning_rate <= 0:
             raise ConfigError("seconds, epochs, batch size and learning rate must be > 0")
-        if self.radar_detector not in RADAR_DETECTORS:
-            raise ConfigError(
-                f"--radar-detector must be one of {', '.join(RADAR_DETECTORS)}, got '{self.radar_detector}'"
-            )
+        from radlog.models.discriminator import check_trainable_radar_detector
+
+        check_trainable_radar_detector(self.radar_detector)
 
 
 class Samples(NamedTuple):
@@ -398,7 +394,6 @@ def parse_seeds(text: str) -> tuple[int, ...]:
 
 
 __all__ = [
-    "RADAR_DETECTORS",
     "TRAIN_SEEDS",
     "Samples",
     "TrainConfig",

@@ -91,9 +91,14 @@ class YoloGeometry:
         """Centre offset (cells, from the cell's corner) of offset logits."""
         return torch.sigmoid(logit) * self.offset_span - (self.offset_span - 1) / 2
 
+    @property
+    def cube_shape(self) -> tuple[int, int, int]:
+        """The trained cube shape ``(K, A, D)``."""
+        return (self.range_bins, self.azimuth_bins, self.doppler_bins)
+
     def check_cube(self, shape: tuple[int, ...], source: str = "cube") -> None:
         """Raise ConfigError when a cube ``[K, A, D]`` does not have the trained shape."""
-        want = (self.range_bins, self.azimuth_bins, self.doppler_bins)
+        want = self.cube_shape
         if tuple(shape) != want:
             raise ConfigError(
                 f"{source}: RAD cube of shape {list(shape)}, the YOLO detector was trained on {list(want)}"

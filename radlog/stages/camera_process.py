@@ -104,7 +104,7 @@ def _from_dict(cls: type[Any], values: dict[str, Any]) -> Any:
 
 
 def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: Any) -> None:
-    """The camera process: the capture's camera messages and the detect stage's outputs for each, sent in batches.
+    """The camera process: the capture's camera messages and the detect stage's outputs for each, one record each.
 
     Each message goes as one :func:`encode_record`; the stream ends with an ``end`` control record or, on an
     error, an ``error`` one (the radlog error's class name and message).

@@ -410,8 +410,9 @@ class DetectStage:
         azimuth_sin = np.asarray(msg.azimuth_sin)
         velocity_mps = np.asarray(msg.velocity_mps)
         pools: dict[int, Any] = {}
+        # auto runs yolo only on cubes of its weights' shape; yolo itself refuses others (below)
         use_yolo = self._yolo is not None and (
-            self.config.radar_detector == "yolo" or self._yolo_fits(tuple(power.shape))
+            self.config.radar_detector == "yolo" or tuple(power.shape) == self._yolo.geo.cube_shape
         )
         if use_yolo:
             from radlog.models.radar_features import doppler_pooled
@@ -434,11 +435,6 @@ class DetectStage:
                 group = max(power.shape[2] // crop, 1)
                 pools[group] = doppler_pooled(power, group)  # the crops' pooling, here rather than after
         return _CubeWork(msg, power, elevation, range_m, azimuth_sin, velocity_mps, pools, found, use_yolo)
-
-    def _yolo_fits(self, shape: tuple[int, ...]) -> bool:
-        """The yolo detector's weights were trained on cubes of ``shape`` (``auto`` runs it only on those)."""
-        geo = self._yolo.geo
-        return shape == (geo.range_bins, geo.azimuth_bins, geo.doppler_bins)
 
     def _radar_objects(self, work: _CubeWork) -> tuple[RadarObjects, str, str]:
         """Second half (caller's thread): (objects, detector name, embedding name) of one detected cube."""
