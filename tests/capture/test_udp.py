@@ -32,6 +32,10 @@ def test_frames_are_timed_when_their_packets_arrived_not_when_read() -> None:
     with UdpReceiver("127.0.0.1", 0) as rx:
         if not rx.kernel_timestamps:
             pytest.skip("no kernel receive timestamps on this OS")
+        # Linux turns receive timestamping on asynchronously (a deferred static key): a datagram arriving in the
+        # first moments after the socket asked for it may go unstamped and be timed when read.  A capture's
+        # stream starts long after its socket opens; give the test's the same head start.
+        time.sleep(0.1)
         t_sent = time.time_ns()
         _send(rx.address[1], stream)
         t_sent_end = time.time_ns()  # loopback delivers each datagram as it is sent
