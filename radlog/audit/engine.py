@@ -146,7 +146,9 @@ def _run_local(
 
 def _single_threaded() -> None:
     """Worker initializer: one thread per worker process for BLAS/OpenMP and polars (the pool is the parallelism)."""
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "POLARS_MAX_THREADS"):
+    from radlog.threads import POOL_ENV_VARS
+
+    for var in (*POOL_ENV_VARS, "POLARS_MAX_THREADS"):
         os.environ[var] = "1"
     try:
         from threadpoolctl import threadpool_limits

@@ -115,7 +115,9 @@ class ImageEmbedder:
     def __init__(self, weights: str | os.PathLike[str] | None = None, threads: int = 1) -> None:
         import torch
 
-        self.net = load_embedding_net(weights)
+        from radlog.models.inference import for_cpu_inference
+
+        self.net = for_cpu_inference(load_embedding_net(weights))
         torch.set_num_threads(max(1, threads))
 
     def embed(self, image_bgr: npt.NDArray[np.uint8], boxes_px: npt.ArrayLike) -> npt.NDArray[np.float32]:
@@ -126,13 +128,15 @@ class ImageEmbedder:
         import torch
 
         from radlog.models.camera_train import crop_box
+        from radlog.models.inference import nhwc_images_tensor
 
         b = np.asarray(boxes_px, dtype=np.float64).reshape(-1, 4)
         if len(b) == 0:
             return np.zeros((0, EMBEDDING_DIM), dtype=np.float32)
         crops = np.stack([crop_box(image_bgr, box, CROP_PX) for box in b])
         with torch.inference_mode():
-            e: npt.NDArray[np.float32] = self.net.embed(crops_tensor(crops)).numpy().astype(np.float32)  # type: ignore[operator]
+            x = nhwc_images_tensor(crops)
+            e: npt.NDArray[np.float32] = self.net.embed(x).numpy().astype(np.float32)  # type: ignore[operator]
         e[~crops.reshape(len(b), -1).any(axis=1)] = 0.0
         return e
 

@@ -37,6 +37,7 @@ import torch
 from torch import nn
 
 from radlog.errors import ConfigError
+from radlog.models.inference import channels_last
 from radlog.models.radar_dataset import CLASSES
 
 ARCH: str = "radar-yolo-v1"
@@ -473,33 +474,14 @@ def boxes_to_objects(
     )
 
 
-def fuse_batchnorm(model: nn.Module) -> nn.Module:
-    """Fold every eval-mode ``BatchNorm2d`` that follows a ``Conv2d`` in an ``nn.Sequential`` into the convolution.
-
-    For inference only: the fused convolution computes ``bn(conv(x))`` in one pass (the same values up to float
-    rounding), which saves the normalisation's pass over every feature map.  ``model`` must be in eval mode.
-    """
-    from torch.nn.utils.fusion import fuse_conv_bn_eval
-
-    if model.training:
-        raise ValueError("fuse_batchnorm needs a model in eval mode")
-    for module in model.modules():
-        if not isinstance(module, nn.Sequential):
-            continue
-        children = list(module.children())
-        for i in range(len(children) - 1):
-            conv, bn = children[i], children[i + 1]
-            if isinstance(conv, nn.Conv2d) and isinstance(bn, nn.BatchNorm2d):
-                module[i] = fuse_conv_bn_eval(conv, bn)
-                module[i + 1] = nn.Identity()
-    return model
-
-
 class RadarYoloDetector:
-    """The trained detector: weights -> :meth:`detect` on cubes (batch norms folded into the convolutions)."""
+    """The trained detector: weights -> :meth:`predict` on cubes (in :func:`~radlog.models.inference.for_cpu_inference`
+    form)."""
 
     def __init__(self, model: RadarYoloNet, geo: YoloGeometry, threshold: float = 0.3) -> None:
-        self.model = fuse_batchnorm(model.eval())
+        from radlog.models.inference import for_cpu_inference
+
+        self.model = for_cpu_inference(model.eval())
         self.geo = geo
         self.threshold = threshold
 
@@ -523,7 +505,7 @@ class RadarYoloDetector:
         with torch.inference_mode():
             pools = pooled if pooled is not None else [None] * len(powers)
             x = torch.stack([yolo_input(p, self.geo, q) for p, q in zip(powers, pools, strict=True)])
-            return decode_boxes(self.model(x), self.geo, self.threshold)
+            return decode_boxes(self.model(channels_last(x)).contiguous(), self.geo, self.threshold)
 
 
 def default_detector_path() -> Any:

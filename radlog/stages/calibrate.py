@@ -225,6 +225,7 @@ class CameraProcess:
         # A fresh interpreter (python -m radlog.stages.camera_process), not multiprocessing's fork (this process
         # runs threads) or spawn (which re-runs the caller's main module: a script without a __main__ guard).
         from radlog.stages.camera_process import config_json
+        from radlog.threads import single_threaded_env
 
         read_fd, write_fd = os.pipe()
         proc: subprocess.Popen[bytes] | None = None
@@ -234,6 +235,7 @@ class CameraProcess:
                 stdin=subprocess.PIPE,
                 stdout=subprocess.DEVNULL,
                 pass_fds=(write_fd,),
+                env=single_threaded_env(),  # the two processes are the parallelism (radlog.threads)
             )
             os.close(write_fd)
             write_fd = -1
@@ -525,6 +527,7 @@ def run_calibrate(
     from radlog.stages import rad as rad_stage
     from radlog.stages import solve as solve_stage
     from radlog.stages.solve import _check_output_dir, write_side_outputs
+    from radlog.threads import single_threaded_blas
 
     t0 = time.monotonic()
     config.validate()
@@ -564,7 +567,7 @@ def run_calibrate(
     try:
         if use_process:
             camera_proc = CameraProcess(config.ingest, config.detect, src)
-        with Progress(None, "calibrate", unit="frames", quiet=quiet) as progress:
+        with single_threaded_blas(), Progress(None, "calibrate", unit="frames", quiet=quiet) as progress:
             if output is not None:
                 from radlog.logio.writer import open_output
 

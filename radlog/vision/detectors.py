@@ -334,9 +334,12 @@ class BuiltinDetector:
     def __init__(self, weights: str | os.PathLike[str] | None = None, options: DetectorOptions | None = None) -> None:
         import torch
 
+        from radlog.models.inference import for_cpu_inference
+
         self.options = options or DetectorOptions()
         self.weights = Path(weights) if weights is not None else BUILTIN_WEIGHTS
-        self.net = load_camera_checkpoint(self.weights)
+        self.net = for_cpu_inference(load_camera_checkpoint(self.weights))
+        self._grid: torch.Tensor = self.net.get_buffer("grid")
         self.name = "builtin" if weights is None else f"builtin:{self.weights.name}"
         torch.set_num_threads(max(1, self.options.threads))
 
@@ -344,11 +347,12 @@ class BuiltinDetector:
         """Objects in one BGR image (image px)."""
         import torch
 
-        from radlog.models.camera_yolo import CAMERA_CLASSES, decode_raw, letterbox_image, to_input_tensor
+        from radlog.models.camera_yolo import CAMERA_CLASSES, decode_raw, letterbox_image
+        from radlog.models.inference import nhwc_images_tensor
 
         img, lb = letterbox_image(np.asarray(image_bgr, dtype=np.uint8))
         with torch.inference_mode():
-            out = decode_raw(self.net(to_input_tensor(img)), self.net.grid)[0].numpy()
+            out = decode_raw(self.net(nhwc_images_tensor(img)).contiguous(), self._grid)[0].numpy()
         o = self.options
         return yolo_boxes(
             out[:4].T,

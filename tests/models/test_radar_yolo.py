@@ -155,29 +155,3 @@ def test_weights_errors(tmp_path: Path) -> None:
     save_weights(wrong, ARCH, {"width": 16}, RadarYoloNet(YoloGeometry(width=8)).state_dict())
     with pytest.raises(InputError, match="do not fit"):
         RadarYoloDetector.load(wrong)
-
-
-def test_batchnorm_fusion_keeps_the_outputs() -> None:
-    import copy
-
-    import torch
-
-    from radlog.models.radar_yolo import RadarYoloNet, YoloGeometry, fuse_batchnorm
-
-    torch.manual_seed(0)
-    geo = YoloGeometry()
-    net = RadarYoloNet(geo)
-    for m in net.modules():  # non-trivial running statistics, as after training
-        if isinstance(m, torch.nn.BatchNorm2d):
-            m.running_mean.uniform_(-0.5, 0.5)
-            m.running_var.uniform_(0.5, 2.0)
-            m.weight.data.uniform_(0.5, 1.5)
-            m.bias.data.uniform_(-0.2, 0.2)
-    net.eval()
-    fused = fuse_batchnorm(copy.deepcopy(net))
-    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fused.modules())
-    x = torch.randn(2, *geo.input_shape)
-    with torch.no_grad():
-        assert torch.allclose(net(x), fused(x), atol=1e-4, rtol=1e-4)
-    with pytest.raises(ValueError, match="eval mode"):
-        fuse_batchnorm(RadarYoloNet(geo).train())

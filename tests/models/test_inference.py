@@ -1,0 +1,69 @@
+"""The CPU inference form of the 2D CNNs (radlog.models.inference) computes what the training form computes."""
+
+from __future__ import annotations
+
+import copy
+
+import numpy as np
+import pytest
+import torch
+
+from radlog.models.camera_yolo import CameraYolo, to_input_tensor
+from radlog.models.image_embedding import create_embedding_net, crops_tensor
+from radlog.models.inference import for_cpu_inference, fuse_batchnorm, nhwc_images_tensor
+from radlog.models.radar_yolo import RadarYoloNet, YoloGeometry
+
+
+def _trained_like(net: torch.nn.Module) -> torch.nn.Module:
+    """``net`` in eval mode with non-trivial batch-norm statistics and affine parameters, as after training."""
+    torch.manual_seed(0)
+    for m in net.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):
+            m.running_mean.uniform_(-0.5, 0.5)
+            m.running_var.uniform_(0.5, 2.0)
+            m.weight.data.uniform_(0.5, 1.5)
+            m.bias.data.uniform_(-0.2, 0.2)
+    return net.eval()
+
+
+def test_batchnorm_fusion_keeps_the_outputs() -> None:
+    geo = YoloGeometry()
+    net = _trained_like(RadarYoloNet(geo))
+    fused = fuse_batchnorm(copy.deepcopy(net))
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in fused.modules())
+    x = torch.randn(2, *geo.input_shape)
+    with torch.no_grad():
+        assert torch.allclose(net(x), fused(x), atol=1e-4, rtol=1e-4)
+    with pytest.raises(ValueError, match="eval mode"):
+        fuse_batchnorm(RadarYoloNet(geo).train())
+
+
+def test_camera_detector_inference_form_matches_the_training_form() -> None:
+    net = _trained_like(CameraYolo.create())
+    fast = for_cpu_inference(copy.deepcopy(net))
+    assert all(p.is_contiguous(memory_format=torch.channels_last) for p in fast.parameters() if p.dim() == 4)
+    images = np.random.default_rng(1).integers(0, 256, (2, 192, 320, 3), dtype=np.uint8)
+    x_nhwc = nhwc_images_tensor(images)
+    assert x_nhwc.is_contiguous(memory_format=torch.channels_last)
+    assert torch.equal(x_nhwc, to_input_tensor(images))
+    with torch.inference_mode():
+        ref, out = net(to_input_tensor(images)), fast(x_nhwc)
+    assert out.shape == ref.shape
+    assert torch.allclose(out, ref, atol=1e-4, rtol=1e-4)
+    assert not torch.equal(out[0], out[1])  # the two images give different maps: the comparison means something
+
+
+def test_crop_embedding_inference_form_matches_the_training_form() -> None:
+    net = _trained_like(create_embedding_net())
+    fast = for_cpu_inference(copy.deepcopy(net))
+    crops = np.random.default_rng(2).integers(0, 256, (3, 64, 64, 3), dtype=np.uint8)
+    with torch.inference_mode():
+        ref = net.embed(crops_tensor(crops))  # type: ignore[operator]
+        out = fast.embed(nhwc_images_tensor(crops))  # type: ignore[operator]
+    assert torch.allclose(out, ref, atol=1e-5, rtol=1e-4)
+
+
+def test_images_tensor_refuses_other_shapes() -> None:
+    with pytest.raises(ValueError, match="uint8"):
+        nhwc_images_tensor(np.zeros((4, 4), dtype=np.uint8))
+    assert nhwc_images_tensor(np.zeros((5, 7, 3), dtype=np.uint8)).shape == (1, 3, 5, 7)
