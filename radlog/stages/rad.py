@@ -254,15 +254,17 @@ def decode_cube(msg: Any) -> tuple[npt.NDArray[Any], npt.NDArray[np.float16] | N
     if dtype is None or len(shape) != 3:
         raise LogFormatError(f"RadCube {msg.frame_index}: unknown encoding {msg.encoding} or shape {list(shape)}")
     want = int(np.prod(shape)) * np.dtype(dtype).itemsize
-    if len(msg.data) != want:
-        raise LogFormatError(f"RadCube {msg.frame_index}: {len(msg.data)} data bytes, shape {list(shape)} needs {want}")
-    cube = np.frombuffer(msg.data, dtype=dtype).reshape(shape)
+    data = msg.data  # each read of a protobuf bytes field is a fresh copy of its megabytes: read it once
+    if len(data) != want:
+        raise LogFormatError(f"RadCube {msg.frame_index}: {len(data)} data bytes, shape {list(shape)} needs {want}")
+    cube = np.frombuffer(data, dtype=dtype).reshape(shape)
     elevation = None
-    if msg.elevation_rad:
+    elevation_bytes = msg.elevation_rad
+    if elevation_bytes:
         eshape = tuple(int(s) for s in msg.elevation_shape)
-        if int(np.prod(eshape)) * 2 != len(msg.elevation_rad):
+        if int(np.prod(eshape)) * 2 != len(elevation_bytes):
             raise LogFormatError(f"RadCube {msg.frame_index}: elevation bytes do not match shape {list(eshape)}")
-        elevation = np.frombuffer(msg.elevation_rad, dtype="<f2").reshape(eshape)
+        elevation = np.frombuffer(elevation_bytes, dtype="<f2").reshape(eshape)
     return cube, elevation
 
 
