@@ -12,7 +12,8 @@ For each evaluation seed (default 0; evaluation seeds are 0–99, the discrimina
    paper-style table (MARE / RMSRE over all points and inliers, counts); the correspondences' noise floor
    (RMS reprojection error of the correctly matched pairs under the true extrinsic) and the inlier RMSRE
    against it; OpenCV's solvePnPRansac + solvePnPRefineLM on the same correspondences (errors and the ratio);
-   the wall time of calibrate.
+   the radar–camera time offset estimated from the same pairs (``radlog solve --estimate-time-offset``) against
+   the simulator's clock offset, and the extrinsic errors of that solve; the wall time of calibrate.
 
 Usage: ``python pipelines/bench_calib.py --seeds 0 --seconds 60 --work /tmp/bench_calib [--json out.json]``
 """
@@ -23,6 +24,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -109,7 +111,7 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
     from radlog.stages.ingest import IngestConfig
     from radlog.stages.match import GroundTruth, MatchStageConfig
     from radlog.stages.simulate import SimulateConfig, run_simulate
-    from radlog.stages.solve import SolveStageConfig
+    from radlog.stages.solve import SolveStageConfig, solve_table
     from radlog.vision.intrinsics import load_intrinsics
 
     work = Path(args.work)
@@ -168,6 +170,19 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         SolverConfig(sampling="all"),
         None if args.no_pair_sigmas else pairs_arrays(df).sigmas,
     )
+    # the time offset, estimated from the same pairs; in the solver's convention (radlog.geometry.pnp) the pairs'
+    # residual offset is the match stage's prior minus the camera clock's true offset from the radar clock
+    dt_true_s = cfg.match.time_offset_s - float(gt["time_offset_s"])
+    timed = solve_table(df, intr, replace(cfg.solve, estimate_time_offset=True), source=str(out_log)).solution
+    dt_est_s = float(timed.time_offset_s) if timed.time_offset_s is not None else float("nan")
+    time_offset = {
+        "true_ms": 1e3 * dt_true_s,
+        "estimated_ms": 1e3 * dt_est_s,
+        "sigma_ms": 1e3 * (timed.uncertainty.time_offset_sigma_s or float("nan")),
+        "error_ms": 1e3 * (dt_est_s - dt_true_s),
+        "rotation_error_deg": rotation_error_deg(timed.R_camera_radar, R_gt),
+        "translation_error_cm": 100 * translation_error_m(timed.t_camera_radar_m, t_gt),
+    }
     rot = rotation_error_deg(R, R_gt)
     best_cv = min((v["rotation_error_deg"] for v in cv.values() if v), default=float("nan"))
     s = run.score
@@ -193,6 +208,7 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         "inlier_rmsre_over_floor": ext["rmsre_px"]["inliers"] / floor if floor == floor else None,
         "opencv": cv,
         "oracle_correct_pairs": oracle,
+        "time_offset": time_offset,
         "rotation_error_ratio_radlog_over_best_opencv": rot / best_cv if best_cv == best_cv else None,
         "calibrate_wall_s": wall,
         "realtime_factor": args.seconds / wall,
@@ -223,8 +239,9 @@ def main(argv: list[str] | None = None) -> int:
         results.append(res)
         print(json.dumps(res, indent=2), file=sys.stderr)
     print("| seed | rot err (deg) | trans err (cm) | match P | match R (uncut boxes) | pairs | points | inliers | "
-          "MARE all/inl (px) | RMSRE all/inl (px) | floor (px) | OpenCV rot (deg) | wall (s) |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+          "MARE all/inl (px) | RMSRE all/inl (px) | floor (px) | OpenCV rot (deg) | time offset est/true (ms) | "
+          "wall (s) |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in results:
         cvs = ", ".join(f"{k}: {v['rotation_error_deg']:.3f}" if v else f"{k}: fail" for k, v in r["opencv"].items())
         print(f"| {r['seed']} | {r['rotation_error_deg']:.3f} | {r['translation_error_cm']:.2f} | "
@@ -232,6 +249,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['pairs']} | {r['num_points']} | "
               f"{r['num_inliers']} | {r['mare_px']['all']:.2f}/{r['mare_px']['inliers']:.2f} | "
               f"{r['rmsre_px']['all']:.2f}/{r['rmsre_px']['inliers']:.2f} | {r['noise_floor_rms_px']:.2f} | {cvs} | "
+              f"{r['time_offset']['estimated_ms']:+.1f}/{r['time_offset']['true_ms']:+.1f} | "
               f"{r['calibrate_wall_s']:.1f} |")  # fmt: skip
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")

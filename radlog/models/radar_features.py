@@ -28,6 +28,7 @@ import torch
 from torch import nn
 
 from radlog.models.radar_dataset import CLASSES
+from radlog.radar.cfar import MagnitudePower, as_power_array
 
 ARCH: str = "radar-3dcnn-v1"
 """Architecture tag stored in the weights."""
@@ -66,8 +67,38 @@ def doppler_pooled(power: npt.NDArray[np.float32] | torch.Tensor, group: int) ->
     return m
 
 
+def doppler_pooled_magnitude(magnitude: npt.NDArray[np.float16], group: int) -> torch.Tensor:
+    """:func:`doppler_pooled` of a ``magnitude_float16`` cube's power, from the magnitudes ``[K, A, D]`` themselves.
+
+    The same float32 values as ``doppler_pooled(cube_power(magnitude), group)``: squaring is monotonic, so the
+    group maxima are taken on the magnitudes (as their float16 bit patterns, which order non-negative halves
+    as integers do) and only the maxima are squared — a quarter of the cells, and no float32 copy of the cube.
+    Magnitudes are never negative.
+    """
+    import warnings
+
+    m = np.ascontiguousarray(magnitude)
+    if m.dtype != np.float16 or m.ndim != 3:
+        raise ValueError(f"a float16 magnitude cube [K, A, D] is needed, got {m.dtype} {list(m.shape)}")
+    with warnings.catch_warnings():  # a read-only view of the message's bytes: only read here
+        warnings.simplefilter("ignore", UserWarning)
+        bits = torch.from_numpy(m.view(np.int16))
+    D = bits.shape[2]
+    top = bits[..., 0 : group * (D // group) : group]
+    for j in range(1, group):
+        top = torch.maximum(top, bits[..., j : group * (D // group) : group])
+    return top.view(torch.float16).float().square_()
+
+
+def pooled_power(power: npt.NDArray[np.float32] | torch.Tensor | MagnitudePower, group: int) -> torch.Tensor:
+    """:func:`doppler_pooled` of a power cube, or :func:`doppler_pooled_magnitude` of a :class:`MagnitudePower`."""
+    if isinstance(power, MagnitudePower):
+        return doppler_pooled_magnitude(power.magnitude, group)
+    return doppler_pooled(power, group)
+
+
 def crop_box(
-    power: npt.NDArray[np.float32] | torch.Tensor,
+    power: npt.NDArray[np.float32] | torch.Tensor | MagnitudePower,
     bins: npt.NDArray[np.int64],
     range_m: npt.NDArray[np.float64],
     azimuth_sin: npt.NDArray[np.float64],
@@ -85,8 +116,7 @@ def crop_box(
     separable, so each axis is one gather and one weighted sum over the batch (the values of the box-by-box
     :func:`_crop_box_reference` to float rounding, several times faster for a frame's dozen boxes).
     """
-    p = torch.as_tensor(power).float()
-    K, A, D = p.shape
+    K, A, D = (int(v) for v in power.shape)
     S = geo.crop_size
     g = max(D // S, 1)
     b = np.asarray(bins, dtype=np.int64).reshape(-1, np.shape(bins)[-1] if np.ndim(bins) == 2 else 4)
@@ -94,7 +124,12 @@ def crop_box(
     if n == 0:
         return torch.zeros((0, 1, S, S, S)), torch.zeros((0, NUM_SCALARS))
     exact_groups = g * (D // g) == D
-    q = pooled if pooled is not None and exact_groups else doppler_pooled(p, g)  # [K, A, Dg]
+    if pooled is not None and exact_groups:
+        q = pooled  # [K, A, Dg]; the full power is not needed then
+    else:
+        p = power if isinstance(power, torch.Tensor) else torch.from_numpy(as_power_array(power))
+        p = p.float()
+        q = doppler_pooled(p, g)
     if floor_db is None:
         # median over every 4th range row of the Doppler maxima: the same noise floor, 4x cheaper than all rows
         rows = q[::4].amax(dim=2) if exact_groups else p[::4].amax(dim=2)  # the max of the group maxima: the same
@@ -247,7 +282,7 @@ class RadarFeatureExtractor:
 
     def features(
         self,
-        power: npt.NDArray[np.float32],
+        power: npt.NDArray[np.float32] | MagnitudePower,
         bins: npt.NDArray[np.int64],
         range_m: npt.NDArray[np.float64],
         azimuth_sin: npt.NDArray[np.float64],

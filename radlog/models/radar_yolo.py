@@ -24,6 +24,7 @@ velocity from the Doppler profile inside the box.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -39,6 +40,7 @@ from torch import nn
 from radlog.errors import ConfigError
 from radlog.models.inference import channels_last
 from radlog.models.radar_dataset import CLASSES
+from radlog.radar.cfar import MagnitudePower, as_power_array
 
 ARCH: str = "radar-yolo-v1"
 """Architecture tag stored in the weights."""
@@ -107,7 +109,7 @@ class YoloGeometry:
 
 
 def yolo_input(
-    power: npt.NDArray[Any] | torch.Tensor, geo: YoloGeometry, pooled: torch.Tensor | None = None
+    power: npt.NDArray[Any] | torch.Tensor | MagnitudePower, geo: YoloGeometry, pooled: torch.Tensor | None = None
 ) -> torch.Tensor:
     """Network input ``[G, K / range_pool, A]`` (float32) of one cube's linear power ``[K, A, D]``.
 
@@ -119,7 +121,7 @@ def yolo_input(
     K, A, D = power.shape
     rp, dg = geo.range_pool, D // geo.doppler_groups
     if pooled is None:
-        p = torch.as_tensor(power).float()
+        p = power.float() if isinstance(power, torch.Tensor) else torch.from_numpy(as_power_array(power))
         x = p[0::rp]
         for i in range(1, rp):
             x = torch.maximum(x, p[i::rp])  # [K', A, D]
@@ -410,7 +412,7 @@ def decode_boxes(
 
 def boxes_to_objects(
     boxes: DecodedBoxes,
-    power: npt.NDArray[np.float32],
+    power: npt.NDArray[np.float32] | MagnitudePower,
     elevation_rad: npt.NDArray[Any] | None,
     range_m: npt.NDArray[np.float64],
     azimuth_sin: npt.NDArray[np.float64],
@@ -497,7 +499,7 @@ class RadarYoloDetector:
         return cls(model, geo, threshold)
 
     def predict(
-        self, powers: list[npt.NDArray[np.float32]], pooled: list[torch.Tensor] | None = None
+        self, powers: Sequence[npt.NDArray[np.float32] | MagnitudePower], pooled: list[torch.Tensor] | None = None
     ) -> list[DecodedBoxes]:
         """Decoded boxes of a batch of cubes' power ``[K, A, D]`` (``pooled``: see :func:`yolo_input`)."""
         for p in powers:

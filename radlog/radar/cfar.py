@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -247,6 +247,55 @@ def cube_power(cube: npt.ArrayLike, encoding: str) -> npt.NDArray[np.float32]:
         lin: npt.NDArray[np.float32] = np.power(np.float32(10.0), a.astype(np.float32) / np.float32(10.0))
         return lin
     raise ConfigError(f"unknown cube encoding '{encoding}'")
+
+
+class MagnitudePower:
+    """The linear power of a ``magnitude_float16`` cube ``[K, A, D]``, squared where it is read.
+
+    ``power[key]`` is ``cube_power(magnitude)[key]`` (the same float32 values), computed for that part only:
+    the learned detector reads the power of a few boxes and a Doppler-pooled copy
+    (:func:`radlog.models.radar_features.doppler_pooled_magnitude`), so squaring all of a 1-M-cell cube for
+    them would be most of the work.  ``np.asarray(power)`` (or :meth:`full`) gives the whole cube, once.
+    """
+
+    def __init__(self, magnitude: npt.NDArray[np.float16]) -> None:
+        m = np.asarray(magnitude)
+        if m.dtype != np.float16 or m.ndim != 3:
+            raise ValueError(f"a float16 magnitude cube [K, A, D] is needed, got {m.dtype} {list(m.shape)}")
+        self.magnitude = m
+        self._full: npt.NDArray[np.float32] | None = None
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """``(K, A, D)``."""
+        k, a, d = self.magnitude.shape
+        return (int(k), int(a), int(d))
+
+    def __getitem__(self, key: Any) -> npt.NDArray[np.float32]:
+        out: npt.NDArray[np.float32]
+        if self._full is not None:
+            out = self._full[key]
+        else:
+            out = np.square(self.magnitude[key], dtype=np.float32)
+        return out
+
+    def full(self) -> npt.NDArray[np.float32]:
+        """The whole power cube (float32; computed on the first call)."""
+        if self._full is None:
+            self._full = _square_half(self.magnitude)
+        return self._full
+
+    def __array__(self, dtype: Any = None, copy: Any = None) -> npt.NDArray[Any]:
+        full = self.full()
+        return full if dtype is None else full.astype(dtype, copy=False)
+
+
+def as_power_array(power: npt.ArrayLike | MagnitudePower) -> npt.NDArray[np.float32]:
+    """A power cube as a float32 array (a :class:`MagnitudePower` squared in full)."""
+    if isinstance(power, MagnitudePower):
+        return power.full()
+    out: npt.NDArray[np.float32] = np.asarray(power, dtype=np.float32)
+    return out
 
 
 # ----------------------------------------------------------------------------------------------- CFAR
@@ -567,7 +616,9 @@ __all__ = [
     "CFAR_MAPS",
     "CFAR_METHODS",
     "CfarParams",
+    "MagnitudePower",
     "RadarObjects",
+    "as_power_array",
     "ca_cfar_noise",
     "cube_power",
     "detect_cube",

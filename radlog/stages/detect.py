@@ -301,7 +301,8 @@ class _CubeWork(NamedTuple):
 
     msg: Any
     power: Any
-    """``[K, A, D]`` float32 power."""
+    """``[K, A, D]`` float32 power (a :class:`~radlog.radar.cfar.MagnitudePower` for a magnitude cube on the learned
+    detector's path)."""
     elevation: Any
     range_m: npt.NDArray[Any]
     azimuth_sin: npt.NDArray[Any]
@@ -394,7 +395,7 @@ class DetectStage:
 
     def _detect_cube(self, message: LogMessage) -> _CubeWork:
         """First half of a /radar/rad message (prefetch thread): decode, power, the detector itself."""
-        from radlog.radar.cfar import cube_power, detect_cube
+        from radlog.radar.cfar import MagnitudePower, as_power_array, cube_power, detect_cube
         from radlog.stages.rad import decode_cube
 
         msg = message.decode()
@@ -405,7 +406,8 @@ class DetectStage:
         encoding = _ENCODING_NAMES.get(int(msg.encoding))
         if encoding is None:
             raise LogFormatError(f"{self.source}: {Topic.RADAR_RAD}: unknown encoding {msg.encoding}")
-        power = cube_power(cube, encoding)
+        # magnitudes are squared where read (the learned detector reads a pooled copy and a few boxes)
+        power: Any = MagnitudePower(cube) if encoding == "magnitude_float16" else cube_power(cube, encoding)
         range_m = np.asarray(msg.range_m)
         azimuth_sin = np.asarray(msg.azimuth_sin)
         velocity_mps = np.asarray(msg.velocity_mps)
@@ -415,7 +417,7 @@ class DetectStage:
             self.config.radar_detector == "yolo" or tuple(power.shape) == self._yolo.geo.cube_shape
         )
         if use_yolo:
-            from radlog.models.radar_features import doppler_pooled
+            from radlog.models.radar_features import pooled_power
 
             geo = self._yolo.geo
             try:
@@ -423,9 +425,10 @@ class DetectStage:
             except ConfigError as err:
                 raise LogFormatError(f"{self.source}: {Topic.RADAR_RAD} frame {msg.frame_index}: {err}") from err
             group = power.shape[2] // geo.doppler_groups
-            pools[group] = doppler_pooled(power, group)  # shared with the features' crops when groups agree
+            pools[group] = pooled_power(power, group)  # shared with the features' crops when groups agree
             found: Any = self._yolo.predict([power], [pools[group]])[0]
         else:
+            power = as_power_array(power)
             found = detect_cube(power, range_m, azimuth_sin, velocity_mps, self.config.cfar, elevation_rad=elevation)
             if self.config.radar_features != "none" and found.count:
                 from radlog.models.radar_features import FeatureGeometry, doppler_pooled

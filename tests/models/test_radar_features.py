@@ -104,3 +104,50 @@ def test_weights_errors(tmp_path: Path) -> None:
     save_weights(wrong, ARCH, {}, RadarFeatureNet(FeatureGeometry(width=4)).state_dict())
     with pytest.raises(InputError, match="do not fit"):
         RadarFeatureExtractor.load(wrong)
+
+
+@pytest.mark.parametrize("doppler_bins", [64, 50])
+def test_a_magnitude_cube_squared_where_read_gives_the_same_crops_pools_and_objects(doppler_bins: int) -> None:
+    """MagnitudePower (the learned detector's path) gives exactly what the squared cube gives: the pooled power,
+    the crops and scalars, the YOLO input and the objects of decoded boxes."""
+    from radlog.models.radar_features import doppler_pooled, doppler_pooled_magnitude, pooled_power
+    from radlog.models.radar_yolo import DecodedBoxes, YoloGeometry, boxes_to_objects, yolo_input
+    from radlog.radar.cfar import MagnitudePower, cube_power
+
+    rng = np.random.default_rng(doppler_bins)
+    mag = (rng.gamma(1.0, 1.0, (256, 64, doppler_bins)) * 30).astype(np.float16)
+    mag[0, 0, :4] = 0.0
+    mag[1, 1, 2] = np.inf  # a float16 overflow of a strong target
+    readonly = np.frombuffer(mag.tobytes(), dtype="<f2").reshape(mag.shape)  # as decode_cube gives it
+    lazy, full = MagnitudePower(readonly), cube_power(readonly, "magnitude_float16")
+    assert lazy.shape == full.shape
+    np.testing.assert_array_equal(lazy[10:20, 3:9], full[10:20, 3:9])
+    for group in (1, 3, 4):
+        want = doppler_pooled(full, group)
+        assert torch.equal(doppler_pooled_magnitude(readonly, group), want)
+        assert torch.equal(pooled_power(lazy, group), want)
+    bins = np.array([[100, 109, 30, 33], [5, 5, 0, 0], [250, 255, 60, 63]])
+    group = max(doppler_bins // GEO.crop_size, 1)
+    for pooled in (None, pooled_power(lazy, group)):
+        c_lazy, s_lazy = crop_box(MagnitudePower(readonly), bins, RANGE_M, AZ_SIN, GEO, pooled=pooled)
+        c_full, s_full = crop_box(full, bins, RANGE_M, AZ_SIN, GEO, pooled=pooled)
+        assert torch.equal(c_lazy, c_full) and torch.equal(s_lazy, s_full)
+    if doppler_bins == 64:
+        geo = YoloGeometry()
+        assert torch.equal(yolo_input(MagnitudePower(readonly), geo), yolo_input(full, geo))
+        boxes = DecodedBoxes(
+            np.array([[104.5, 31.5], [3.0, 1.0]]), np.array([[8.0, 3.0], [2.0, 2.0]]), np.array([0.9, 0.5]),
+            np.array([0, 1]), np.full((2, len(CLASSES)), 1.0 / len(CLASSES)),
+        )  # fmt: skip
+        elevation = rng.uniform(-0.2, 0.2, (256, 64)).astype(np.float16)
+        axes = (RANGE_M, AZ_SIN, np.linspace(-5, 5, 64, endpoint=False))
+        a = boxes_to_objects(boxes, MagnitudePower(readonly), elevation, *axes, geo)
+        b = boxes_to_objects(boxes, full, elevation, *axes, geo)
+        for field in a._fields:
+            x, y = getattr(a, field), getattr(b, field)
+            if isinstance(x, np.ndarray):
+                np.testing.assert_array_equal(x, y)
+            else:
+                assert x == y
+    with pytest.raises(ValueError, match="float16"):
+        MagnitudePower(full)
