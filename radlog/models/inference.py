@@ -1,8 +1,9 @@
-"""CPU inference form of radlog's 2D CNNs: batch norms folded into the convolutions, channels-last layout.
+"""CPU inference form of radlog's CNNs: batch norms folded into the convolutions, channels-last layout.
 
 Both change the arithmetic only at float rounding level (tests compare the outputs with the training form),
 and on this project's 2-core CPU they take 25-45 % off a forward pass of the camera detector, the radar
-detector and the crop embedding (oneDNN's direct convolutions run on NHWC without reordering).
+detector and the crop embedding (oneDNN's direct convolutions run on NHWC without reordering), and 10-25 % off
+the 3D-CNN radar features.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ if TYPE_CHECKING:
 
 
 def fuse_batchnorm(model: nn.Module) -> nn.Module:
-    """Fold every eval-mode ``BatchNorm2d`` that follows a ``Conv2d`` in an ``nn.Sequential`` into the convolution.
+    """Fold every eval-mode ``BatchNorm2d`` (``BatchNorm3d``) that follows a ``Conv2d`` (``Conv3d``) in an
+    ``nn.Sequential`` into the convolution.
 
     For inference only: the fused convolution computes ``bn(conv(x))`` in one pass (the same values up to float
     rounding), which saves the normalisation's pass over every feature map.  ``model`` must be in eval mode.
@@ -37,15 +39,17 @@ def fuse_batchnorm(model: nn.Module) -> nn.Module:
         children = list(module.children())
         for i in range(len(children) - 1):
             conv, bn = children[i], children[i + 1]
-            if isinstance(conv, nn.Conv2d) and isinstance(bn, nn.BatchNorm2d):
+            if (isinstance(conv, nn.Conv2d) and isinstance(bn, nn.BatchNorm2d)) or (
+                isinstance(conv, nn.Conv3d) and isinstance(bn, nn.BatchNorm3d)
+            ):
                 module[i] = fuse_conv_bn_eval(conv, bn)
                 module[i + 1] = nn.Identity()
     return model
 
 
 def for_cpu_inference(model: nn.Module) -> nn.Module:
-    """``model`` (eval mode) with its batch norms fused and its weights channels-last; feed it
-    :func:`channels_last` inputs.  Modifies and returns ``model``.
+    """``model`` (eval mode) with its batch norms fused and its weights channels-last (2D and 3D convolutions);
+    feed a 2D network :func:`channels_last` inputs.  Modifies and returns ``model``.
 
     Raises:
         ValueError: ``model`` is in training mode.
@@ -56,6 +60,8 @@ def for_cpu_inference(model: nn.Module) -> nn.Module:
     for param in fused.parameters():  # Module.to(memory_format=...) does this too, but is not in torch's stubs
         if param.dim() == 4:
             param.data = param.data.contiguous(memory_format=torch.channels_last)
+        elif param.dim() == 5:
+            param.data = param.data.contiguous(memory_format=torch.channels_last_3d)
     return fused
 
 

@@ -263,10 +263,13 @@ class RadarFeatureNet(nn.Module):
 
 
 class RadarFeatureExtractor:
-    """The trained feature model: weights -> :meth:`features` of boxes on a cube."""
+    """The trained feature model: weights -> :meth:`features` of boxes on a cube (in
+    :func:`~radlog.models.inference.for_cpu_inference` form)."""
 
     def __init__(self, model: RadarFeatureNet, geo: FeatureGeometry) -> None:
-        self.model = model.eval()
+        from radlog.models.inference import for_cpu_inference
+
+        self.model = for_cpu_inference(model.eval())  # crops have one channel: their layout is channels-last too
         self.geo = geo
 
     @classmethod

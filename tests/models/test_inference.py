@@ -67,3 +67,23 @@ def test_images_tensor_refuses_other_shapes() -> None:
     with pytest.raises(ValueError, match="uint8"):
         nhwc_images_tensor(np.zeros((4, 4), dtype=np.uint8))
     assert nhwc_images_tensor(np.zeros((5, 7, 3), dtype=np.uint8)).shape == (1, 3, 5, 7)
+
+
+def test_radar_features_inference_form_matches_the_training_form() -> None:
+    """3D convolutions too: BatchNorm3d folded, channels-last-3d weights."""
+    from radlog.models.radar_features import FeatureGeometry, RadarFeatureNet
+
+    net = RadarFeatureNet(FeatureGeometry()).eval()
+    torch.manual_seed(3)
+    for m in net.modules():
+        if isinstance(m, torch.nn.BatchNorm3d):
+            m.running_mean.uniform_(-0.5, 0.5)
+            m.running_var.uniform_(0.5, 2.0)
+            m.weight.data.uniform_(0.5, 1.5)
+            m.bias.data.uniform_(-0.2, 0.2)
+    fast = for_cpu_inference(copy.deepcopy(net))
+    assert not any(isinstance(m, torch.nn.BatchNorm3d) for m in fast.modules())
+    crops, scalars = torch.rand(3, 1, 16, 16, 16), torch.rand(3, 4)
+    with torch.inference_mode():
+        (e_ref, c_ref), (e, c) = net(crops, scalars), fast(crops, scalars)
+    assert torch.allclose(e, e_ref, atol=1e-5) and torch.allclose(c, c_ref, atol=1e-4)
