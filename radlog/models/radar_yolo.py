@@ -118,6 +118,14 @@ def yolo_input(
     power already max-pooled over the Doppler groups, ``[K, A, G]``
     (:func:`radlog.models.radar_features.doppler_pooled` with ``group = D / G``), when at hand.
     """
+    return _yolo_input_hwc(power, geo, pooled).permute(2, 0, 1).contiguous()
+
+
+def _yolo_input_hwc(
+    power: npt.NDArray[Any] | torch.Tensor | MagnitudePower, geo: YoloGeometry, pooled: torch.Tensor | None = None
+) -> torch.Tensor:
+    """:func:`yolo_input` as ``[K / range_pool, A, G]``: a batch of these stacked and permuted to
+    ``[B, G, K', A]`` is the channels-last input of the CPU inference form, without a copy."""
     K, A, D = power.shape
     rp, dg = geo.range_pool, D // geo.doppler_groups
     if pooled is None:
@@ -136,7 +144,7 @@ def yolo_input(
             m = torch.maximum(m, pooled[i::rp])  # [K', A, G]
     db = torch.log10(m.clamp_min(1e-6)).mul_(10.0)
     floor = db.flatten()[::7].median()  # the median of every 7th cell: the same floor to ~0.01 dB, 20x cheaper
-    return db.sub_(floor).div_(10.0).permute(2, 0, 1).contiguous()
+    return db.sub_(floor).div_(10.0)
 
 
 def _yolo_input_reference(power: npt.NDArray[Any] | torch.Tensor, geo: YoloGeometry) -> torch.Tensor:
@@ -506,8 +514,9 @@ class RadarYoloDetector:
             self.geo.check_cube(p.shape)
         with torch.inference_mode():
             pools = pooled if pooled is not None else [None] * len(powers)
-            x = torch.stack([yolo_input(p, self.geo, q) for p, q in zip(powers, pools, strict=True)])
-            return decode_boxes(self.model(channels_last(x)).contiguous(), self.geo, self.threshold)
+            x = torch.stack([_yolo_input_hwc(p, self.geo, q) for p, q in zip(powers, pools, strict=True)])
+            x = channels_last(x.permute(0, 3, 1, 2))  # [B, G, K', A], already channels-last: no copy
+            return decode_boxes(self.model(x).contiguous(), self.geo, self.threshold)
 
 
 def default_detector_path() -> Any:
