@@ -63,6 +63,24 @@ def _on_sigterm(signum: int, frame: Any) -> None:
     raise Terminated()
 
 
+def _forget_unhandled_interrupt() -> None:
+    """Let the exit code stand after a KeyboardInterrupt that radlog has handled.
+
+    CPython (seen on 3.11) marks the interpreter when a KeyboardInterrupt leaves code run by ``exec`` of a
+    string — which dataclass and namedtuple creation do, so a Ctrl-C during an import (torch's takes a second)
+    is such a case — even when the exception is caught further up; a program run with ``python -m`` then
+    kills itself with SIGINT at exit instead of returning radlog's 130.  The mark is cleared here where the
+    interpreter exposes it.
+    """
+    import ctypes
+
+    try:
+        flag = ctypes.c_int.in_dll(ctypes.pythonapi, "_Py_UnhandledKeyboardInterrupt")
+    except (ValueError, AttributeError):  # another interpreter or version: nothing to clear
+        return
+    flag.value = 0
+
+
 def _silence_stdout() -> None:
     """Flush stdout; if its reader is gone, point it at /dev/null so the interpreter's exit flush is quiet."""
     try:
@@ -131,6 +149,7 @@ def _guarded(func: Callable[..., Any]) -> Callable[..., Any]:
             _silence_stdout()
             terminated = isinstance(err, Terminated)
             print(f"radlog: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
+            _forget_unhandled_interrupt()
             raise SystemExit(EXIT_TERMINATED if terminated else EXIT_INTERRUPTED) from None
         except BrokenPipeError:
             # The reader of our stdout went away (e.g. `| head`): stop quietly.

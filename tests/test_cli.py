@@ -93,3 +93,22 @@ def test_info_json_file_and_stdin_agree(scan: bool) -> None:
     assert counts == {c["topic"]: c["message_count"] for c in a["channels"]}
     assert counts["/camera/image"] == 4 and counts["/debug/note"] == 2
     assert a["provenance"][0]["stage"] == "golden"
+
+
+def test_ctrl_c_inside_exec_code_still_exits_130(tmp_path: Path) -> None:
+    """A Ctrl-C that lands in code run by ``exec`` (dataclass creation, e.g. during torch's import) exits 130
+    under ``python -m`` too: CPython would otherwise mark the handled KeyboardInterrupt as unhandled and die of
+    SIGINT at exit (a flaky rc -2 in the reliability suite's Ctrl-C test)."""
+    (tmp_path / "ctrl_c_in_exec.py").write_text(
+        "from radlog.cli import _guarded\n\n\n"
+        "@_guarded\n"
+        "def command() -> None:\n"
+        "    exec('raise KeyboardInterrupt')\n\n\n"
+        "command()\n"
+    )
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), *sys.path]))
+    r = subprocess.run(
+        [sys.executable, "-m", "ctrl_c_in_exec"], cwd=tmp_path, capture_output=True, text=True, env=env, timeout=60
+    )
+    assert r.returncode == 130, r.stderr
+    assert r.stderr.strip().splitlines()[-1] == "radlog: interrupted"
