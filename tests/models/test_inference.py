@@ -18,7 +18,7 @@ def _trained_like(net: torch.nn.Module) -> torch.nn.Module:
     """``net`` in eval mode with non-trivial batch-norm statistics and affine parameters, as after training."""
     torch.manual_seed(0)
     for m in net.modules():
-        if isinstance(m, torch.nn.BatchNorm2d):
+        if isinstance(m, (torch.nn.BatchNorm2d, torch.nn.BatchNorm3d)):
             m.running_mean.uniform_(-0.5, 0.5)
             m.running_var.uniform_(0.5, 2.0)
             m.weight.data.uniform_(0.5, 1.5)
@@ -73,14 +73,7 @@ def test_radar_features_inference_form_matches_the_training_form() -> None:
     """3D convolutions too: BatchNorm3d folded, channels-last-3d weights."""
     from radlog.models.radar_features import FeatureGeometry, RadarFeatureNet
 
-    net = RadarFeatureNet(FeatureGeometry()).eval()
-    torch.manual_seed(3)
-    for m in net.modules():
-        if isinstance(m, torch.nn.BatchNorm3d):
-            m.running_mean.uniform_(-0.5, 0.5)
-            m.running_var.uniform_(0.5, 2.0)
-            m.weight.data.uniform_(0.5, 1.5)
-            m.bias.data.uniform_(-0.2, 0.2)
+    net = _trained_like(RadarFeatureNet(FeatureGeometry()))
     fast = for_cpu_inference(copy.deepcopy(net))
     assert not any(isinstance(m, torch.nn.BatchNorm3d) for m in fast.modules())
     crops, scalars = torch.rand(3, 1, 16, 16, 16), torch.rand(3, 4)
