@@ -53,13 +53,24 @@ class FeatureGeometry:
     """Smallest crop in azimuth (bins)."""
 
 
-def doppler_pooled(power: npt.NDArray[np.float32] | torch.Tensor, group: int) -> torch.Tensor:
+def power_tensor(power: npt.NDArray[Any] | torch.Tensor | MagnitudePower) -> torch.Tensor:
+    """A power cube as a float32 tensor (a :class:`~radlog.radar.cfar.MagnitudePower` squared in full)."""
+    if isinstance(power, torch.Tensor):
+        return power.float()
+    return torch.from_numpy(as_power_array(power))
+
+
+def doppler_pooled(power: npt.NDArray[np.float32] | torch.Tensor | MagnitudePower, group: int) -> torch.Tensor:
     """``[K, A, D // group]`` max of the power ``[K, A, D]`` over each run of ``group`` Doppler bins (float32).
 
     Element-wise maxima of strided views (exactly the values of a reshape + ``amax``, several times faster);
-    computed once per cube, it is shared by the crops of all boxes (and by the detector's input).
+    computed once per cube, it is shared by the crops of all boxes (and by the detector's input).  A
+    :class:`~radlog.radar.cfar.MagnitudePower` is pooled on its magnitudes (:func:`doppler_pooled_magnitude`,
+    the same values) without squaring the whole cube.
     """
-    p = torch.as_tensor(power).float()
+    if isinstance(power, MagnitudePower):
+        return doppler_pooled_magnitude(power.magnitude, group)
+    p = power_tensor(power)
     D = p.shape[2]
     m = p[..., 0 : group * (D // group) : group]
     for j in range(1, group):
@@ -88,13 +99,6 @@ def doppler_pooled_magnitude(magnitude: npt.NDArray[np.float16], group: int) -> 
     for j in range(1, group):
         top = torch.maximum(top, bits[..., j : group * (D // group) : group])
     return top.view(torch.float16).float().square_()
-
-
-def pooled_power(power: npt.NDArray[np.float32] | torch.Tensor | MagnitudePower, group: int) -> torch.Tensor:
-    """:func:`doppler_pooled` of a power cube, or :func:`doppler_pooled_magnitude` of a :class:`MagnitudePower`."""
-    if isinstance(power, MagnitudePower):
-        return doppler_pooled_magnitude(power.magnitude, group)
-    return doppler_pooled(power, group)
 
 
 def crop_box(
@@ -127,8 +131,7 @@ def crop_box(
     if pooled is not None and exact_groups:
         q = pooled  # [K, A, Dg]; the full power is not needed then
     else:
-        p = power if isinstance(power, torch.Tensor) else torch.from_numpy(as_power_array(power))
-        p = p.float()
+        p = power_tensor(power)
         q = doppler_pooled(p, g)
     if floor_db is None:
         # median over every 4th range row of the Doppler maxima: the same noise floor, 4x cheaper than all rows

@@ -40,7 +40,8 @@ from torch import nn
 from radlog.errors import ConfigError
 from radlog.models.inference import channels_last
 from radlog.models.radar_dataset import CLASSES
-from radlog.radar.cfar import MagnitudePower, as_power_array
+from radlog.models.radar_features import power_tensor
+from radlog.radar.cfar import MagnitudePower
 
 ARCH: str = "radar-yolo-v1"
 """Architecture tag stored in the weights."""
@@ -129,7 +130,7 @@ def _yolo_input_hwc(
     K, A, D = power.shape
     rp, dg = geo.range_pool, D // geo.doppler_groups
     if pooled is None:
-        p = power.float() if isinstance(power, torch.Tensor) else torch.from_numpy(as_power_array(power))
+        p = power_tensor(power)
         x = p[0::rp]
         for i in range(1, rp):
             x = torch.maximum(x, p[i::rp])  # [K', A, D]

@@ -417,7 +417,7 @@ class DetectStage:
             self.config.radar_detector == "yolo" or tuple(power.shape) == self._yolo.geo.cube_shape
         )
         if use_yolo:
-            from radlog.models.radar_features import pooled_power
+            from radlog.models.radar_features import doppler_pooled
 
             geo = self._yolo.geo
             try:
@@ -425,7 +425,7 @@ class DetectStage:
             except ConfigError as err:
                 raise LogFormatError(f"{self.source}: {Topic.RADAR_RAD} frame {msg.frame_index}: {err}") from err
             group = power.shape[2] // geo.doppler_groups
-            pools[group] = pooled_power(power, group)  # shared with the features' crops when groups agree
+            pools[group] = doppler_pooled(power, group)  # shared with the features' crops when groups agree
             found: Any = self._yolo.predict([power], [pools[group]])[0]
         else:
             power = as_power_array(power)

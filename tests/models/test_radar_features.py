@@ -110,7 +110,7 @@ def test_weights_errors(tmp_path: Path) -> None:
 def test_a_magnitude_cube_squared_where_read_gives_the_same_crops_pools_and_objects(doppler_bins: int) -> None:
     """MagnitudePower (the learned detector's path) gives exactly what the squared cube gives: the pooled power,
     the crops and scalars, the YOLO input and the objects of decoded boxes."""
-    from radlog.models.radar_features import doppler_pooled, doppler_pooled_magnitude, pooled_power
+    from radlog.models.radar_features import doppler_pooled, doppler_pooled_magnitude
     from radlog.models.radar_yolo import DecodedBoxes, YoloGeometry, boxes_to_objects, yolo_input
     from radlog.radar.cfar import MagnitudePower, cube_power
 
@@ -125,10 +125,10 @@ def test_a_magnitude_cube_squared_where_read_gives_the_same_crops_pools_and_obje
     for group in (1, 3, 4):
         want = doppler_pooled(full, group)
         assert torch.equal(doppler_pooled_magnitude(readonly, group), want)
-        assert torch.equal(pooled_power(lazy, group), want)
+        assert torch.equal(doppler_pooled(lazy, group), want)
     bins = np.array([[100, 109, 30, 33], [5, 5, 0, 0], [250, 255, 60, 63]])
     group = max(doppler_bins // GEO.crop_size, 1)
-    for pooled in (None, pooled_power(lazy, group)):
+    for pooled in (None, doppler_pooled(lazy, group)):
         c_lazy, s_lazy = crop_box(MagnitudePower(readonly), bins, RANGE_M, AZ_SIN, GEO, pooled=pooled)
         c_full, s_full = crop_box(full, bins, RANGE_M, AZ_SIN, GEO, pooled=pooled)
         assert torch.equal(c_lazy, c_full) and torch.equal(s_lazy, s_full)
