@@ -204,13 +204,11 @@ def decoded_yolo(net: torch.nn.Module) -> torch.nn.Module:
 
 
 def to_input_tensor(images_in: npt.NDArray[np.uint8]) -> torch.Tensor:
-    """``[B, 3, H, W]`` float32 in [0, 1] (BGR order kept) from ``[B, H, W, 3]`` or ``[H, W, 3]`` uint8 inputs."""
-    import torch
+    """``[B, 3, H, W]`` float32 in [0, 1] (BGR order kept) from ``[B, H, W, 3]`` or ``[H, W, 3]`` uint8 inputs
+    (contiguous; :func:`~radlog.models.inference.nhwc_images_tensor` gives the channels-last form)."""
+    from radlog.models.inference import nhwc_images_tensor
 
-    a = np.asarray(images_in)
-    if a.ndim == 3:
-        a = a[None]
-    return torch.from_numpy(np.ascontiguousarray(a.transpose(0, 3, 1, 2))).float().div_(255.0)
+    return nhwc_images_tensor(images_in).contiguous()
 
 
 def export_onnx(net: torch.nn.Module, path: str, *, opset: int = 17) -> None:

@@ -100,11 +100,12 @@ def load_embedding_net(path: str | os.PathLike[str] | None = None) -> torch.nn.M
 
 
 def crops_tensor(crops_bgr: npt.NDArray[np.uint8]) -> torch.Tensor:
-    """``[K, 3, CROP_PX, CROP_PX]`` float in [0, 1] from ``[K, CROP_PX, CROP_PX, 3]`` uint8 crops."""
-    import torch
+    """``[K, 3, CROP_PX, CROP_PX]`` float in [0, 1] from ``[K, CROP_PX, CROP_PX, 3]`` uint8 crops (contiguous;
+    :func:`~radlog.models.inference.nhwc_images_tensor` gives the channels-last form)."""
+    from radlog.models.inference import nhwc_images_tensor
 
     a = np.asarray(crops_bgr, dtype=np.uint8).reshape(-1, CROP_PX, CROP_PX, 3)
-    return torch.from_numpy(np.ascontiguousarray(a.transpose(0, 3, 1, 2))).float().div_(255.0)
+    return nhwc_images_tensor(a).contiguous()
 
 
 class ImageEmbedder:

@@ -45,7 +45,9 @@ def test_camera_detector_inference_form_matches_the_training_form() -> None:
     images = np.random.default_rng(1).integers(0, 256, (2, 192, 320, 3), dtype=np.uint8)
     x_nhwc = nhwc_images_tensor(images)
     assert x_nhwc.is_contiguous(memory_format=torch.channels_last)
-    assert torch.equal(x_nhwc, to_input_tensor(images))
+    want = torch.from_numpy(images.transpose(0, 3, 1, 2).astype(np.float32) / np.float32(255.0))
+    assert torch.equal(x_nhwc, want) and torch.equal(to_input_tensor(images), want)
+    assert to_input_tensor(images).is_contiguous()
     with torch.inference_mode():
         ref, out = net(to_input_tensor(images)), fast(x_nhwc)
     assert out.shape == ref.shape
