@@ -15,6 +15,7 @@ The embedding is recorded as ``radar-3dcnn-v1``.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,6 +30,14 @@ from torch import nn
 
 from radlog.models.radar_dataset import CLASSES
 from radlog.radar.cfar import MagnitudePower, as_power_array
+
+# This module reads cubes through tensors over the read-only bytes of their messages and never writes them;
+# torch's warning about tensors over non-writable arrays (given once per process) is not for that use.  One
+# filter here, not a catch_warnings per cube: that would rewrite the process-wide filters from the detect
+# stage's prefetch thread while other threads run.
+warnings.filterwarnings(
+    "ignore", message="The given NumPy array is not writable", category=UserWarning, module=__name__
+)
 
 ARCH: str = "radar-3dcnn-v1"
 """Architecture tag stored in the weights."""
@@ -86,14 +95,10 @@ def doppler_pooled_magnitude(magnitude: npt.NDArray[np.float16], group: int) -> 
     as integers do) and only the maxima are squared — a quarter of the cells, and no float32 copy of the cube.
     Magnitudes are never negative.
     """
-    import warnings
-
     m = np.ascontiguousarray(magnitude)
     if m.dtype != np.float16 or m.ndim != 3:
         raise ValueError(f"a float16 magnitude cube [K, A, D] is needed, got {m.dtype} {list(m.shape)}")
-    with warnings.catch_warnings():  # a read-only view of the message's bytes: only read here
-        warnings.simplefilter("ignore", UserWarning)
-        bits = torch.from_numpy(m.view(np.int16))
+    bits = torch.from_numpy(m.view(np.int16))  # a read-only view of the message's bytes, only read (see above)
     D = bits.shape[2]
     top = bits[..., 0 : group * (D // group) : group]
     for j in range(1, group):
