@@ -6,7 +6,7 @@ Recipe (what :func:`train_point_model` does):
    evaluation uses seeds 0–99), ``seconds`` each, unless the work folder already holds them.
 2. Run ingest → rad → detect on each with the detectors ``radlog calibrate`` uses (the radar detector of
    ``radar_detector``, the built-in camera detector): the offsets are those of the detectors at inference.
-3. Associate each radar detection with the labelled object whose 3D box (grown by 0.5 m) holds it, and each
+3. Associate each radar detection with the labelled object whose ground footprint (grown by 0.5 m) holds it, and each
    camera box with the labelled box of IoU ≥ 0.5 (objects cut by the image border left out); the labels give
    each object's 3D centre in the radar frame and, projected, in the image.  Classes are named as the
    detectors name them (:data:`DETECTOR_CLASS`: a parked car is a car), since at inference the pair's class is

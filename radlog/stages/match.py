@@ -461,25 +461,32 @@ class GroundTruth:
             raise InputError(f"{p}: cannot read the labels ({type(err).__name__}: {err})") from err
 
     def radar_ids(self, frame: RadarFrame, margin_m: float = 0.5) -> npt.NDArray[np.int64]:
-        """``[N]`` object id of each detection (inside its 3D box grown by ``margin_m``; nearest centre), -1 none."""
+        """``[N]`` object id of each detection, -1 none: the object whose ground footprint (its 3D box seen from
+        above, grown by ``margin_m``) holds the detection's x/y, the nearest centre among several.
+
+        The detection's z plays no part.  A detection's identity is the object that returned it, and the radar
+        places that return well in range and azimuth but not in elevation: on a weak return (a parked car at
+        20 m) the elevation estimate of the two elevated antennas scatters by metres, and a 3D test would
+        call the car's own detections strays.  Where a detection lies in height is the solver's concern (its
+        noise model and robust loss), not the matcher's.
+        """
         objs = self.radar.get(frame.frame_index, [])
         out = np.full(frame.xyz_m.shape[0], -1, dtype=np.int64)
-        for i, x in enumerate(frame.xyz_m):
-            best, best_d = -1, math.inf
-            for o in objs:
-                box = o["box3d_radar"]
-                c = np.asarray(box["center_m"])
-                r = np.asarray(box["rotation_matrix"])
-                half = np.asarray(box["size_m"]) / 2 + margin_m
-                q = x.copy()
-                if np.isnan(q[2]):
-                    q[2] = c[2]
-                local = r.T @ (q - c)
-                if np.all(np.abs(local) <= half):
-                    d = float(np.linalg.norm((q - c)[:2]))
-                    if d < best_d:
-                        best, best_d = int(o["object_id"]), d
-            out[i] = best
+        if not objs or frame.xyz_m.shape[0] == 0:
+            return out
+        centre = np.array([o["box3d_radar"]["center_m"] for o in objs], dtype=np.float64)  # [O, 3]
+        rot = np.array([o["box3d_radar"]["rotation_matrix"] for o in objs], dtype=np.float64)  # [O, 3, 3]
+        half = np.array([o["box3d_radar"]["size_m"] for o in objs], dtype=np.float64) / 2 + margin_m  # [O, 3]
+        q = np.repeat(frame.xyz_m[:, None, :], len(objs), axis=1).astype(np.float64)  # [N, O, 3]
+        q[..., 2] = centre[None, :, 2]  # at the centre's height: the test is on the footprint only
+        offset = q - centre[None]
+        local = np.einsum("oji,noj->noi", rot, offset)  # Rᵀ (q − c) per object
+        inside = np.all(np.abs(local[..., :2]) <= half[None, :, :2], axis=-1)  # [N, O]
+        dist = np.where(inside, np.hypot(offset[..., 0], offset[..., 1]), np.inf)
+        best = np.argmin(dist, axis=1)
+        ok = np.isfinite(dist[np.arange(dist.shape[0]), best])
+        ids = np.array([int(o["object_id"]) for o in objs], dtype=np.int64)
+        out[ok] = ids[best[ok]]
         return out
 
     def camera_ids(self, image: ImageFrame, min_iou: float = 0.5) -> npt.NDArray[np.int64]:

@@ -212,3 +212,51 @@ def test_recall_counts_boxes_cut_by_the_border_apart(weights: Path, tmp_path: Pa
     assert (keep_all.matchable_uncut, keep_all.recalled_uncut) == (keep_all.matchable, keep_all.recalled)
     assert default.matchable_uncut <= default.matchable and default.recalled_uncut <= default.recalled
     assert cut_all.pairs == 0 and cut_all.matchable_uncut == 0 and cut_all.matchable == keep_all.matchable
+
+
+def _frame_with(xyz: list[list[float]], frame_index: int = 0) -> Any:
+    from radlog.stages.match import RadarFrame
+
+    p = np.asarray(xyz, dtype=np.float64).reshape(-1, 3)
+    n = p.shape[0]
+    zeros = np.zeros(n)
+    return RadarFrame(0, 0, frame_index, p, zeros, zeros, zeros, zeros, ("car",) * n, np.zeros((n, 1)), "x",
+                      np.arange(n, dtype=np.int64))  # fmt: skip
+
+
+def test_ground_truth_places_radar_detections_by_their_ground_footprint(tmp_path: Path) -> None:
+    """A detection belongs to the object whose footprint (3D box from above, grown by the margin) holds its x/y,
+    however wrong its z (the radar's elevation of a weak return scatters by metres); the nearest centre wins
+    where footprints overlap; a detection outside every footprint belongs to none."""
+    import json
+    import math
+
+    from radlog.stages.match import GroundTruth
+
+    yaw = math.radians(90.0)  # a car parked along the line of sight: its 4.5 m length runs along radar y
+    rot = [[math.cos(yaw), -math.sin(yaw), 0.0], [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]]
+    objects = [
+        {"object_id": 7, "class": "parked_car",
+         "box3d_radar": {"center_m": [0.0, 20.0, -0.3], "size_m": [4.5, 1.8, 1.5], "rotation_matrix": rot}},
+        {"object_id": 3, "class": "person",
+         "box3d_radar": {"center_m": [1.8, 18.2, 0.0], "size_m": [0.5, 0.5, 1.75],
+                         "rotation_matrix": np.eye(3).tolist()}},
+    ]  # fmt: skip
+    labels = tmp_path / "labels.jsonl"
+    labels.write_text(json.dumps({"sensor": "radar", "frame_index": 0, "t_ns": 0, "objects": objects}) + "\n")
+    truth = GroundTruth(labels)
+    ids = truth.radar_ids(
+        _frame_with(
+            [
+                [0.6, 18.2, -0.2],  # the car's near end, good elevation
+                [-0.5, 21.9, 3.5],  # its far end, 3.8 m too high: still the car
+                [1.0, 20.0, float("nan")],  # no elevation
+                [1.3, 18.4, 0.1],  # in both grown footprints, nearer the person's centre
+                [2.0, 20.0, -0.3],  # 2 m beside the car's centre line: outside its 1.8 m (+ 2 x 0.5 m) width
+                [0.0, 23.0, -0.3],  # beyond the car's far end
+            ]
+        )
+    )
+    assert ids.tolist() == [7, 7, 7, 3, -1, -1]
+    assert truth.radar_ids(_frame_with([[0.0, 20.0, 0.0]], frame_index=5)).tolist() == [-1]  # unlabelled frame
+    assert truth.radar_ids(_frame_with([])).shape == (0,)
