@@ -13,7 +13,9 @@ For each evaluation seed (default 0; evaluation seeds are 0–99, the discrimina
    (RMS reprojection error of the correctly matched pairs under the true extrinsic) and the inlier RMSRE
    against it; OpenCV's solvePnPRansac + solvePnPRefineLM on the same correspondences (errors and the ratio);
    the radar–camera time offset estimated from the same pairs (``radlog solve --estimate-time-offset``) against
-   the simulator's clock offset, and the extrinsic errors of that solve; the wall time of calibrate.
+   the simulator's clock offset, and the extrinsic errors of that solve; the wall time of calibrate; and how
+   honest the reported 1σ is: each axis's error over its 1σ, for the reported 1σ (with the offsets each object's
+   pairs share) and for the independent-pair 1σ alone, summarised over the seeds (RMS, share within 1σ / 2σ).
 
 Usage: ``python pipelines/bench_calib.py --seeds 0 --seconds 60 --work /tmp/bench_calib [--json out.json]``
 """
@@ -26,6 +28,7 @@ import sys
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -95,6 +98,25 @@ def _oracle(pts, uv, centres, R_gt, t_gt, intr, solver_cfg, sigmas=None) -> dict
             "rotation_error_deg": rotation_error_deg(sol.R_camera_radar, R_gt),
             "translation_error_cm": 100 * translation_error_m(sol.t_camera_radar_m, t_gt),
         }
+    return out
+
+
+def _coverage(ext: dict[str, Any], R: Any, t: Any, R_gt: Any, t_gt: Any) -> dict[str, Any]:  # noqa: N803
+    """Per-axis error / reported 1σ (rotation about the camera axes, translation along them), for the reported
+    1σ and, where the solve kept it, the independent-pair 1σ alone (``noise_only``)."""
+    from radlog.geometry.uncertainty import rotation_error_axes_rad
+
+    err_rot_deg = np.degrees(rotation_error_axes_rad(R, R_gt))
+    err_t_cm = 100.0 * (np.asarray(t) - np.asarray(t_gt))
+    out: dict[str, Any] = {"error_rotation_deg": err_rot_deg.tolist(), "error_translation_cm": err_t_cm.tolist()}
+    u = ext.get("uncertainty") or {}
+    for name, src in (("reported", u), ("noise_only", u.get("noise_only"))):
+        if not src:
+            continue
+        z = np.concatenate(
+            [err_rot_deg / np.asarray(src["rotation_sigma_deg"]), err_t_cm / np.asarray(src["translation_sigma_cm"])]
+        )
+        out[f"z_{name}"] = z.tolist()
     return out
 
 
@@ -184,6 +206,7 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         "translation_error_cm": 100 * translation_error_m(timed.t_camera_radar_m, t_gt),
     }
     rot = rotation_error_deg(R, R_gt)
+    coverage = _coverage(ext, R, t, R_gt, t_gt)
     best_cv = min((v["rotation_error_deg"] for v in cv.values() if v), default=float("nan"))
     s = run.score
     return {
@@ -209,6 +232,8 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         "opencv": cv,
         "oracle_correct_pairs": oracle,
         "time_offset": time_offset,
+        "uncertainty": ext.get("uncertainty"),
+        "coverage": coverage,
         "rotation_error_ratio_radlog_over_best_opencv": rot / best_cv if best_cv == best_cv else None,
         "calibrate_wall_s": wall,
         "realtime_factor": args.seconds / wall,
@@ -251,9 +276,23 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['rmsre_px']['all']:.2f}/{r['rmsre_px']['inliers']:.2f} | {r['noise_floor_rms_px']:.2f} | {cvs} | "
               f"{r['time_offset']['estimated_ms']:+.1f}/{r['time_offset']['true_ms']:+.1f} | "
               f"{r['calibrate_wall_s']:.1f} |")  # fmt: skip
+    _print_coverage(results)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
     return 0
+
+
+def _print_coverage(results: list[dict[str, Any]]) -> None:
+    """How honest the reported 1σ is over the seeds: RMS of error/σ (1 for an exact σ) and the share of axes
+    within 1σ and 2σ (68 % and 95 % for Gaussian errors)."""
+    for name in ("reported", "noise_only"):
+        z = np.array([v for r in results for v in r["coverage"].get(f"z_{name}", [])])
+        if z.size == 0:
+            continue
+        print(
+            f"1σ {name}: RMS error/σ {np.sqrt(np.mean(z * z)):.2f} over {z.size} axes; "
+            f"within 1σ {np.mean(np.abs(z) <= 1):.0%}, within 2σ {np.mean(np.abs(z) <= 2):.0%}"
+        )
 
 
 if __name__ == "__main__":

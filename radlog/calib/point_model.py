@@ -72,6 +72,21 @@ class ClassPointModel:
     """Radar detections the class was fitted on (0: a prior, not fitted)."""
     samples_camera: int = 0
     """Camera boxes the class was fitted on."""
+    bias_radial_m: float = 0.15
+    """1σ over objects of one object's own radar-point offset, after the class's mean offset, along the line of
+    sight (m): what all of that object's pairs share (the solver's covariance, :class:`ObjectBiases`)."""
+    bias_tangential_m: float = 0.15
+    """The same across the line of sight, horizontally (m)."""
+    bias_height_m: float = 0.1
+    """The same vertically (m)."""
+    bias_u: float = 0.03
+    """1σ over objects of one object's own box-centre offset, horizontally, as a fraction of the box width."""
+    bias_v: float = 0.03
+    """The same vertically, as a fraction of the box height."""
+    objects_radar: int = 0
+    """Objects the radar-side offsets were fitted on (0: the prior)."""
+    objects_camera: int = 0
+    """Objects the box offsets were fitted on."""
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
@@ -80,6 +95,9 @@ class ClassPointModel:
         for name in ("sigma_range_m", "sigma_azimuth_rad", "sigma_elevation_rad", "sigma_u", "sigma_v"):
             if getattr(self, name) <= 0:
                 raise InputError(f"point model: {name} must be > 0, got {getattr(self, name)}")
+        for name in ("bias_radial_m", "bias_tangential_m", "bias_height_m", "bias_u", "bias_v"):
+            if getattr(self, name) < 0:
+                raise InputError(f"point model: {name} must be >= 0, got {getattr(self, name)}")
 
 
 class PairPoints(NamedTuple):
@@ -161,6 +179,30 @@ class PointModel:
             sigma_v_px=np.hypot(floor, col("sigma_v") * h),
         )
 
+    def object_biases(
+        self, class_names: Sequence[str], sigma_u_px: npt.ArrayLike, sigma_v_px: npt.ArrayLike
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """1σ of the offsets each pair shares with its object's other pairs, for ``K`` pairs of a pairs table.
+
+        Returns ``(radial m, tangential m, height m, u px, v px)``, each ``[K]``.  The pixel offsets are fractions of
+        the box, and a pairs table keeps no box: its size is read back from the pair's own pixel 1σ
+        (``sigma_u_px = hypot(floor, sigma_u · width)``, :meth:`apply`); a NaN pixel 1σ gives a zero pixel offset.
+        """
+        models = [self.for_class(c) for c in class_names]
+
+        def col(name: str) -> FloatArray:
+            return np.array([float(getattr(m, name)) for m in models], dtype=np.float64)
+
+        floor2 = self.pixel_sigma_floor_px**2
+        su = np.asarray(sigma_u_px, dtype=np.float64).reshape(-1)
+        sv = np.asarray(sigma_v_px, dtype=np.float64).reshape(-1)
+        if su.shape[0] != len(models) or sv.shape[0] != len(models):
+            raise ValueError("class names and pixel sigmas must have the same length")
+        width = np.sqrt(np.maximum(np.nan_to_num(su) ** 2 - floor2, 0.0)) / col("sigma_u")
+        height = np.sqrt(np.maximum(np.nan_to_num(sv) ** 2 - floor2, 0.0)) / col("sigma_v")
+        return (col("bias_radial_m"), col("bias_tangential_m"), col("bias_height_m"), col("bias_u") * width,
+                col("bias_v") * height)  # fmt: skip
+
     # ---------------------------------------------------------------------------------------------- files
     def to_dict(self) -> dict[str, Any]:
         """The JSON form (:data:`POINT_MODEL_FORMAT`)."""
@@ -187,7 +229,7 @@ def _class_model(d: Any, where: str) -> ClassPointModel:
     if unknown:
         raise InputError(f"{where}: unknown fields {sorted(unknown)}")
     try:
-        values = {k: (int(v) if k.startswith("samples_") else float(v)) for k, v in d.items()}
+        values = {k: (int(v) if k.startswith(("samples_", "objects_")) else float(v)) for k, v in d.items()}
     except (TypeError, ValueError) as err:
         raise InputError(f"{where}: fields must be numbers ({err})") from err
     return ClassPointModel(**values)  # type: ignore[arg-type]
@@ -267,6 +309,8 @@ class RadarSamples(NamedTuple):
     """``[N, 3]`` detections (m, radar frame; z NaN without elevation)."""
     centre_m: FloatArray
     """``[N, 3]`` the objects' 3D centres (m, radar frame)."""
+    object_key: Sequence[str] = ()
+    """``N`` keys naming the object of each sample (log and object id), or empty: no per-object offsets fitted."""
 
 
 class CameraSamples(NamedTuple):
@@ -278,6 +322,8 @@ class CameraSamples(NamedTuple):
     """``[N, 4]`` detected boxes (px)."""
     centre_uv_px: FloatArray
     """``[N, 2]`` the objects' 3D centres projected into the image (px)."""
+    object_key: Sequence[str] = ()
+    """``N`` keys naming the object of each sample, or empty: no per-object offsets fitted."""
 
 
 def _robust_centre_and_sigma(x: FloatArray, min_sigma: float) -> tuple[float, float]:
@@ -290,15 +336,40 @@ def _robust_centre_and_sigma(x: FloatArray, min_sigma: float) -> tuple[float, fl
     return med, max(mad, min_sigma)
 
 
+def _object_spread(keys: npt.NDArray[np.object_], values: FloatArray, min_samples: int) -> tuple[FloatArray, int]:
+    """``[C]`` robust spread about zero, over objects, of each object's median of ``values [N, C]`` (the offsets
+    left after the class's mean correction), and the number of objects with at least ``min_samples`` samples.
+
+    An object's offset is its median; the spread is ``√(m² + (1.4826·MAD)²)`` of those medians (``m`` their
+    median): a root mean square about zero that one odd object does not inflate.
+    """
+    medians = []
+    for key in np.unique(keys):
+        v = values[keys == key]
+        v = v[np.all(np.isfinite(v), axis=1)]
+        if v.shape[0] >= min_samples:
+            medians.append(np.median(v, axis=0))
+    if not medians:
+        return np.zeros(values.shape[1]), 0
+    m = np.asarray(medians)
+    centre = np.median(m, axis=0)
+    mad = 1.4826 * np.median(np.abs(m - centre), axis=0)
+    return np.sqrt(centre**2 + mad**2), m.shape[0]
+
+
 def fit_point_model(
     radar: RadarSamples,
     camera: CameraSamples,
     *,
     min_samples: int = 30,
+    min_objects: int = 5,
+    min_object_samples: int = 20,
     prior: ClassPointModel | None = None,
     fit_info: Mapping[str, Any] | None = None,
 ) -> PointModel:
-    """Fit the per-class offsets (medians) and spreads (1.4826·MAD) from training samples.
+    """Fit the per-class offsets (medians) and spreads (1.4826·MAD) from training samples and, where the
+    samples name their objects, the spread over objects of each object's own offset (:func:`_object_spread`;
+    objects with at least ``min_object_samples`` samples, classes with at least ``min_objects`` of them).
 
     A class with fewer than ``min_samples`` samples on a side keeps ``prior``'s values for that side.  The
     spreads are robust: a few wrong associations in the samples do not inflate them.
@@ -329,6 +400,19 @@ def fit_point_model(
                 sigma_elevation_rad=s_el,
                 samples_radar=int(np.count_nonzero(m)),
             )
+            if len(radar.object_key) == r_cls.size:
+                los = d[:, :2] / np.maximum(ground_d, 1e-6)[:, None]
+                across = (c[:, 0] - d[:, 0]) * los[:, 1] - (c[:, 1] - d[:, 1]) * los[:, 0]
+                left = np.column_stack([ground_c - ground_d - radial, across, c[:, 2] - z_fixed])
+                keys = np.asarray(radar.object_key, dtype=object)[m]
+                spread, n_obj = _object_spread(keys, left, min_object_samples)
+                if n_obj >= min_objects:
+                    values.update(
+                        bias_radial_m=float(spread[0]),
+                        bias_tangential_m=float(spread[1]),
+                        bias_height_m=float(spread[2]),
+                        objects_radar=n_obj,
+                    )
         m = c_cls == name
         if int(np.count_nonzero(m)) >= min_samples:
             b, uv = camera.boxes_px[m], camera.centre_uv_px[m]
@@ -337,6 +421,14 @@ def fit_point_model(
             ou, su = _robust_centre_and_sigma((uv[:, 0] - (b[:, 0] + b[:, 2]) / 2) / w, 1e-3)
             ov, sv = _robust_centre_and_sigma((uv[:, 1] - (b[:, 1] + b[:, 3]) / 2) / h, 1e-3)
             values.update(offset_u=ou, offset_v=ov, sigma_u=su, sigma_v=sv, samples_camera=int(np.count_nonzero(m)))
+            if len(camera.object_key) == c_cls.size:
+                left = np.column_stack(
+                    [(uv[:, 0] - (b[:, 0] + b[:, 2]) / 2) / w - ou, (uv[:, 1] - (b[:, 1] + b[:, 3]) / 2) / h - ov]
+                )
+                keys = np.asarray(camera.object_key, dtype=object)[m]
+                spread, n_obj = _object_spread(keys, left, min_object_samples)
+                if n_obj >= min_objects:
+                    values.update(bias_u=float(spread[0]), bias_v=float(spread[1]), objects_camera=n_obj)
         classes[name] = ClassPointModel(**values)
     return PointModel(classes=classes, default=base, source="fit", fit=dict(fit_info or {}))
 

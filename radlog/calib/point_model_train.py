@@ -81,9 +81,11 @@ def samples_from_log(det_log: str | Path, labels_path: str | Path) -> tuple[Rada
     r_cls: list[str] = []
     r_det: list[np.ndarray] = []
     r_cen: list[np.ndarray] = []
+    r_key: list[str] = []
     c_cls: list[str] = []
     c_box: list[np.ndarray] = []
     c_uv: list[np.ndarray] = []
+    c_key: list[str] = []
     cam: Any = None
     topics = {Topic.RADAR_DETECTIONS, Topic.CAMERA_DETECTIONS, Topic.CAMERA_CALIBRATION}
     with open_log(str(det_log)) as reader:
@@ -103,6 +105,7 @@ def samples_from_log(det_log: str | Path, labels_path: str | Path) -> tuple[Rada
                     r_cls.append(DETECTOR_CLASS[str(o["class"])])
                     r_det.append(frame.xyz_m[i])
                     r_cen.append(np.asarray(o["box3d_radar"]["center_m"], dtype=np.float64))
+                    r_key.append(f"{det_log}:{int(oid)}")
                 continue
             if cam is None:
                 continue
@@ -121,15 +124,18 @@ def samples_from_log(det_log: str | Path, labels_path: str | Path) -> tuple[Rada
                 c_cls.append(DETECTOR_CLASS[str(o["class"])])
                 c_box.append(boxes[j])
                 c_uv.append(project_camera_points(centre_cam, cam)[0])
+                c_key.append(f"{det_log}:{int(oid)}")
     radar = RadarSamples(
         r_cls,
         np.asarray(r_det, dtype=np.float64).reshape(-1, 3),
         np.asarray(r_cen, dtype=np.float64).reshape(-1, 3),
+        r_key,
     )
     camera = CameraSamples(
         c_cls,
         np.asarray(c_box, dtype=np.float64).reshape(-1, 4),
         np.asarray(c_uv, dtype=np.float64).reshape(-1, 2),
+        c_key,
     )
     return radar, camera
 
@@ -139,6 +145,7 @@ def _concat_radar(parts: Sequence[RadarSamples]) -> RadarSamples:
         [c for p in parts for c in p.class_name],
         np.concatenate([p.detection_m for p in parts]) if parts else np.zeros((0, 3)),
         np.concatenate([p.centre_m for p in parts]) if parts else np.zeros((0, 3)),
+        [k for p in parts for k in p.object_key],
     )
 
 
@@ -147,6 +154,7 @@ def _concat_camera(parts: Sequence[CameraSamples]) -> CameraSamples:
         [c for p in parts for c in p.class_name],
         np.concatenate([p.boxes_px for p in parts]) if parts else np.zeros((0, 4)),
         np.concatenate([p.centre_uv_px for p in parts]) if parts else np.zeros((0, 2)),
+        [k for p in parts for k in p.object_key],
     )
 
 

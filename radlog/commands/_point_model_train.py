@@ -53,7 +53,10 @@ def point_model(
             f"point model: {name}: radial {m.radial_offset_m:+.3f} m, height {m.height_offset_m:+.3f} m, "
             f"σ range {m.sigma_range_m:.3f} m, σ az {math.degrees(m.sigma_azimuth_rad):.2f}°, "
             f"σ el {math.degrees(m.sigma_elevation_rad):.2f}°; box offset ({m.offset_u:+.3f}, {m.offset_v:+.3f}), "
-            f"σ ({m.sigma_u:.3f}, {m.sigma_v:.3f}) of the box; {m.samples_radar} radar / {m.samples_camera} camera",
+            f"σ ({m.sigma_u:.3f}, {m.sigma_v:.3f}) of the box; {m.samples_radar} radar / {m.samples_camera} camera; "
+            f"one object's own offset 1σ: radial {m.bias_radial_m:.3f} m, across {m.bias_tangential_m:.3f} m, "
+            f"height {m.bias_height_m:.3f} m ({m.objects_radar} objects), box ({m.bias_u:.3f}, {m.bias_v:.3f}) "
+            f"({m.objects_camera} objects)",
             file=sys.stderr,
         )
     print(f"point model: wrote {out}", file=sys.stderr)

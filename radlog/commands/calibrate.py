@@ -109,6 +109,7 @@ def calibrate(
         solve_cfg,
         solver=replace(solve_cfg.solver, sampling="all" if sampling == "all" else "blocks"),
         estimate_time_offset=estimate_time_offset,
+        point_model=point_model,  # the object spreads of the covariance come from the model the matcher used
     )
     if online:
         solve_cfg = replace(

@@ -9,7 +9,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from radlog.commands._options import CompressionOpt, DropOpt, KeepOpt, QuietOpt, SalvageOpt
+from radlog.commands._options import CompressionOpt, DropOpt, KeepOpt, PointModelOpt, QuietOpt, SalvageOpt
 
 
 def _parse_duration_s(text: str, option: str) -> float:
@@ -106,6 +106,15 @@ def solve(
             help="Weight each pair by its own sigma_* columns where the pairs carry them (the point-pair model).",
         ),
     ] = True,
+    object_biases: Annotated[
+        bool,
+        typer.Option(
+            "--object-biases/--no-object-biases",
+            help="Let the 1σ carry the offsets the pairs of one object (camera track) share, with each class's "
+            "spreads from the point model; --no-object-biases: pairs taken as independent.",
+        ),
+    ] = True,
+    point_model: PointModelOpt = None,
     estimate_time_offset: Annotated[
         bool,
         typer.Option(
@@ -262,6 +271,8 @@ time.
         estimate_time_offset=estimate_time_offset,
         min_score=min_score,
         pair_sigmas=pair_sigmas,
+        object_biases=object_biases,
+        point_model=point_model,
         compression=compression,
     )
     start = time.monotonic()

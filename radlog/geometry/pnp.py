@@ -14,7 +14,13 @@
    so an elevation error of 5° weighs as little as it should next to an azimuth error of 1°; a robust loss
    (Huber or Cauchy) on the whitened norm; a few rounds of re-whitening and inlier re-selection.
 5. **Covariance** of the estimate from the weighted normal equations (nuisance parameters marginalised),
-   reported as 1σ in degrees per axis and cm per axis (:mod:`radlog.geometry.uncertainty`).
+   reported as 1σ in degrees per axis and cm per axis (:mod:`radlog.geometry.uncertainty`).  With
+   ``object_biases`` (:class:`ObjectBiases`) it also carries the error the pairs of one object share: each
+   object's radar point and box centre sit off its centre by an offset that lasts as long as the object is seen
+   (a car's scattering corner, a person's torso height), which no number of its pairs averages away.  The
+   covariance is then the sandwich ``H⁻¹ (H + Σ_k B_k B_kᵀ) H⁻¹``, ``B_k`` the response of the normal equations
+   to object ``k``'s offsets (1σ each).  Without it, a minute of one person and one car claims the precision
+   of thousands of independent pairs.
 
 Radars without elevation give rows with ``points_radar[:, 2] = NaN``; their ``x, y`` are read as range
 ``r = hypot(x, y)`` and azimuth ``θ = atan2(x, y)`` (what a 2-D radar reports).  Each such point is constrained to
@@ -57,7 +63,12 @@ from radlog.geometry.radar_noise import (
 )
 from radlog.geometry.sampling import block_sample
 from radlog.geometry.se3 import make_transform, matrix_to_quat, rotvec_to_matrix
-from radlog.geometry.uncertainty import PoseUncertainty, covariance_from_normal_matrix, pose_uncertainty
+from radlog.geometry.uncertainty import (
+    PoseUncertainty,
+    covariance_from_normal_matrix,
+    pose_uncertainty,
+    sigmas_deg_cm,
+)
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
@@ -156,6 +167,36 @@ class PairSigmas(NamedTuple):
     """Pixel, vertical (px)."""
 
 
+class ObjectBiases(NamedTuple):
+    """Which object each correspondence belongs to, and the 1σ of the offsets the pairs of one object share.
+
+    Every array is ``[N]``.  An object's radar point lies off the point its box centre stands for by an offset
+    that is common to all the object's pairs (the point model corrects the class's mean offset, not one object's
+    own); the solver's covariance adds those offsets' effect (module docstring).  Radar offsets are along the
+    detection's horizontal line of sight, across it, and up (radar frame); pixel offsets along u and v.
+    """
+
+    group: npt.NDArray[np.int64]
+    """Object of each pair (e.g. its camera track id); a negative id is an object of its own."""
+    radial_m: FloatArray
+    """1σ of the object's radar-point offset along the horizontal line of sight (m)."""
+    tangential_m: FloatArray
+    """1σ across the line of sight, horizontally (m)."""
+    height_m: FloatArray
+    """1σ vertically (m); ignored for rows without elevation (their elevation is a nuisance parameter)."""
+    u_px: FloatArray
+    """1σ of the object's box-centre offset, horizontally (px)."""
+    v_px: FloatArray
+    """1σ vertically (px)."""
+
+    def select(self, rows: npt.ArrayLike) -> ObjectBiases:
+        """The entries of ``rows`` (indices or a boolean mask)."""
+        r = np.asarray(rows)
+        return ObjectBiases(
+            self.group[r], self.radial_m[r], self.tangential_m[r], self.height_m[r], self.u_px[r], self.v_px[r]
+        )
+
+
 @dataclass(frozen=True)
 class ExtrinsicSolution:
     """The estimated ``T_camera_radar`` with its inliers, reprojection metrics and uncertainty."""
@@ -212,6 +253,13 @@ class ExtrinsicSolution:
         if self.time_offset_s is not None:
             extra["time_offset_s"] = float(self.time_offset_s)
             extra["uncertainty"]["time_offset_sigma_s"] = u.time_offset_sigma_s
+        if u.noise_covariance is not None:
+            rot_n, trans_n = sigmas_deg_cm(u.noise_covariance)
+            extra["uncertainty"]["objects"] = u.num_objects
+            extra["uncertainty"]["noise_only"] = {
+                "rotation_sigma_deg": [float(v) for v in rot_n],
+                "translation_sigma_cm": [float(v) for v in trans_n],
+            }
         return Extrinsic(
             self.R_camera_radar,
             self.t_camera_radar_m,
@@ -627,6 +675,24 @@ def _validate_sigmas(sigmas: PairSigmas | None, n: int) -> FloatArray | None:
     return np.stack(cols, axis=-1)
 
 
+def _validate_object_biases(biases: ObjectBiases | None, n: int) -> tuple[npt.NDArray[np.int64], FloatArray] | None:
+    """``(group [N], σ [N, 5])`` (radial, tangential, height m; u, v px) from ``biases``; None without them."""
+    if biases is None:
+        return None
+    group = np.asarray(biases.group)
+    if group.shape != (n,) or not np.issubdtype(group.dtype, np.integer):
+        raise InputError(f"object_biases.group must be [{n}] integers, got {list(group.shape)} {group.dtype}")
+    cols = []
+    for name in ObjectBiases._fields[1:]:
+        a = np.asarray(getattr(biases, name), dtype=np.float64)
+        if a.shape != (n,):
+            raise InputError(f"object_biases.{name} must have shape [{n}], got {list(a.shape)}")
+        if not np.all(np.isfinite(a)) or np.any(a < 0.0):
+            raise InputError(f"object_biases.{name} must be finite and >= 0")
+        cols.append(a)
+    return group.astype(np.int64), np.stack(cols, axis=-1)
+
+
 def _pixel_variances(sig: FloatArray | None, n: int, pixel_sigma_px: float) -> FloatArray:
     """``[N, 2]`` per-axis pixel variances (px²): the given σ_u, σ_v, or the config's σ where NaN."""
     if sig is None:
@@ -686,21 +752,24 @@ def solve_extrinsic(
     velocities_radar_mps: npt.ArrayLike | None = None,
     velocities_px_per_s: npt.ArrayLike | None = None,
     sigmas: PairSigmas | None = None,
+    object_biases: ObjectBiases | None = None,
 ) -> ExtrinsicSolution:
     """Estimate ``T_camera_radar`` from radar points ``[N, 3]`` (m, radar frame; z NaN = no elevation) and their
     pixels ``uv_px [N, 2]``, for a camera ``intrinsics`` (``CameraIntrinsics`` or a :class:`CameraModel`).
 
     Pass ``velocities_radar_mps [N, 3]`` or ``velocities_px_per_s [N, 2]`` to estimate the time offset too (module
-    docstring), and ``sigmas`` (:class:`PairSigmas`) to weight each pair by its own errors instead of the config's
-    noise model (NaN entries keep the model's value).  Raises :class:`InputError` for malformed arrays,
-    :class:`DegenerateGeometryError` for correspondences that cannot determine the pose, :class:`CalibrationError`
-    when no consensus is found.
+    docstring), ``sigmas`` (:class:`PairSigmas`) to weight each pair by its own errors instead of the config's
+    noise model (NaN entries keep the model's value), and ``object_biases`` (:class:`ObjectBiases`) for a covariance
+    that includes the offsets the pairs of one object share (the estimate itself does not change).  Raises
+    :class:`InputError` for malformed arrays, :class:`DegenerateGeometryError` for correspondences that cannot
+    determine the pose, :class:`CalibrationError` when no consensus is found.
     """
     cfg = config or SolverConfig()
     cam = as_camera_model(intrinsics)
     p_in, uv_in, vr_in, vp_in = _validate(points_radar, uv_px, velocities_radar_mps, velocities_px_per_s)
     n_in = p_in.shape[0]
     sig_in = _validate_sigmas(sigmas, n_in)
+    bias_in = _validate_object_biases(object_biases, n_in)
     if cfg.sampling == "blocks":
         size = cfg.image_size
         if size is None:
@@ -758,7 +827,9 @@ def solve_extrinsic(
 
     rows = np.flatnonzero(inliers).astype(np.int64)
     check_degeneracy(p[rows], uv[rows], cfg, what="inliers")
-    uncertainty = _uncertainty(problem, state, rows, estimate_dt)
+    uncertainty = _uncertainty(
+        problem, state, rows, estimate_dt, None if bias_in is None else (bias_in[0][sampled], bias_in[1][sampled])
+    )
 
     pts_final = problem.points(state.elevation_rad, state.time_offset_s)
     uv_proj = project_radar_points(pts_final, state.R, state.t, cam)
@@ -794,7 +865,16 @@ def _residual_mahalanobis_sq(problem: _Problem, state: _State) -> FloatArray:
     return np.where(np.isfinite(d2) & (pj.depth_m > 0), d2, np.inf)
 
 
-def _uncertainty(problem: _Problem, state: _State, rows: IntArray, estimate_dt: bool) -> PoseUncertainty:
+def _uncertainty(
+    problem: _Problem,
+    state: _State,
+    rows: IntArray,
+    estimate_dt: bool,
+    biases: tuple[npt.NDArray[np.int64], FloatArray] | None = None,
+) -> PoseUncertainty:
+    """The covariance of the global parameters at ``state`` over ``rows``: ``H⁻¹`` of the reduced, robustly
+    weighted normal matrix, and with ``biases`` (``group [N]``, ``σ [N, 5]``, per problem row) the sandwich
+    ``H⁻¹ (H + Σ_k B_k B_kᵀ) H⁻¹`` of the module docstring."""
     free_el = ~problem.has_el[rows]
     lin0 = _Linearisation(problem, state, rows, np.broadcast_to(np.eye(2), (rows.size, 2, 2)), estimate_dt)
     whiten = _whitening(lin0.d_uv_d_point, _rows_cov(problem, state, rows), problem.pixel_var_px2[rows])
@@ -809,4 +889,61 @@ def _uncertainty(problem: _Problem, state: _State, rows: IntArray, estimate_dt: 
         ) from err
     dof = max(2 * rows.size - reduced.shape[0] - int(np.count_nonzero(free_el)), 1)
     chi2 = float(np.sum(lin.s[lin.valid]))
-    return pose_uncertainty(cov, chi2 / dof)
+    if biases is None:
+        return pose_uncertainty(cov, chi2 / dof)
+    group, sigma = biases[0][rows], biases[1][rows]
+    response = _object_offset_response(problem, state, rows, lin, whiten, h_gphi, h_phiphi, sigma)  # [n, 5, G]
+    groups, index = np.unique(group, return_inverse=True)
+    own = group < 0  # an object of its own per row
+    meat = reduced.copy()
+    if np.any(~own):
+        summed = np.zeros((groups.size, *response.shape[1:]))
+        np.add.at(summed, index[~own], response[~own])
+        meat += np.einsum("kdg,kdh->gh", summed, summed)
+    meat += np.einsum("ndg,ndh->gh", response[own], response[own])
+    total = cov @ meat @ cov
+    num_objects = int(np.count_nonzero(groups >= 0)) + int(np.count_nonzero(own))
+    return pose_uncertainty(0.5 * (total + total.T), chi2 / dof, noise_covariance=cov, num_objects=num_objects)
+
+
+def _object_offset_response(
+    problem: _Problem,
+    state: _State,
+    rows: IntArray,
+    lin: _Linearisation,
+    whiten: FloatArray,
+    h_gphi: FloatArray,
+    h_phiphi: FloatArray,
+    sigma: FloatArray,
+) -> FloatArray:
+    """``[n, 5, G]``: how each row's term of the reduced gradient moves per 1σ of its object's five offsets.
+
+    Offset directions: the radar point along its horizontal line of sight, across it and up (m, radar frame), and
+    the pixel along u and v (px).  A row's response is ``w_i (J_gᵢ − H_gφ,i / H_φφ,i · J_φᵢ)ᵀ W_i ∂uv_i`` times the
+    offset's 1σ (``∂uv_i`` the pixel change per unit offset), so that rows with a free elevation respond only
+    through what their elevation cannot absorb; the robust weights are the refinement's.
+    """
+    cfg = problem.cfg
+    _, w = _robust(np.where(np.isfinite(lin.s), lin.s, 0.0), cfg.robust_loss, cfg.robust_scale)
+    w = np.where(lin.valid, w, 0.0)
+    az = problem.azimuth_rad[rows]
+    n = rows.size
+    radial = np.stack([np.sin(az), np.cos(az), np.zeros(n)], axis=-1)  # x = r sinθ, y = r cosθ
+    across = np.stack([np.cos(az), -np.sin(az), np.zeros(n)], axis=-1)
+    up = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (n, 3))
+    d_uv = np.stack(
+        [
+            np.einsum("nij,nj->ni", lin.d_uv_d_point, radial),
+            np.einsum("nij,nj->ni", lin.d_uv_d_point, across),
+            np.einsum("nij,nj->ni", lin.d_uv_d_point, up),
+            np.broadcast_to(np.array([1.0, 0.0]), (n, 2)),
+            np.broadcast_to(np.array([0.0, 1.0]), (n, 2)),
+        ],
+        axis=1,
+    )  # [n, 5, 2] pixel change per unit offset
+    sig = sigma.copy()
+    sig[~problem.has_el[rows], 2] = 0.0  # no measured elevation: its height is the free elevation's
+    de = np.einsum("nij,ndj->ndi", whiten, d_uv) * sig[:, :, None]  # whitened residual change per 1σ
+    j_red = lin.jg - (h_gphi / h_phiphi[:, None])[:, None, :] * lin.jphi[:, :, None]  # [n, 2, G]
+    out = np.einsum("n,nig,ndi->ndg", w, j_red, de)
+    return np.asarray(np.where(lin.valid[:, None, None], out, 0.0), dtype=np.float64)

@@ -35,6 +35,11 @@ class PoseUncertainty(NamedTuple):
     """1σ of the radar–camera time offset (s), or None when it was not estimated."""
     chi2_per_dof: float
     """Weighted residual sum of squares over the degrees of freedom: ≈ 1 when the noise model fits the data."""
+    noise_covariance: FloatArray | None = None
+    """With per-object biases (:class:`radlog.geometry.pnp.ObjectBiases`): the covariance from the pairs'
+    independent noise alone, which ``covariance`` extends by the objects' shared offsets; None otherwise."""
+    num_objects: int = 0
+    """Objects (groups of pairs) whose shared offsets ``covariance`` includes; 0 = none."""
 
     @property
     def rotation_sigma_total_deg(self) -> float:
@@ -63,14 +68,27 @@ def covariance_from_normal_matrix(normal_matrix: npt.ArrayLike) -> FloatArray:
     return np.asarray(cov_s / np.outer(scale, scale), dtype=np.float64)
 
 
-def pose_uncertainty(covariance: npt.ArrayLike, chi2_per_dof: float) -> PoseUncertainty:
+def pose_uncertainty(
+    covariance: npt.ArrayLike,
+    chi2_per_dof: float,
+    *,
+    noise_covariance: npt.ArrayLike | None = None,
+    num_objects: int = 0,
+) -> PoseUncertainty:
     """:class:`PoseUncertainty` from the covariance of ``(δω, δt[, δt_offset])`` (``[6, 6]`` or ``[7, 7]``)."""
     c = np.asarray(covariance, dtype=np.float64)
     sd = np.sqrt(np.clip(np.diag(c), 0.0, None))
     rot = (math.degrees(sd[0]), math.degrees(sd[1]), math.degrees(sd[2]))
     trans = (100.0 * sd[3], 100.0 * sd[4], 100.0 * sd[5])
     t_off = float(sd[6]) if c.shape[0] > 6 else None
-    return PoseUncertainty(c, rot, trans, t_off, float(chi2_per_dof))
+    noise = None if noise_covariance is None else np.asarray(noise_covariance, dtype=np.float64)
+    return PoseUncertainty(c, rot, trans, t_off, float(chi2_per_dof), noise, int(num_objects))
+
+
+def sigmas_deg_cm(covariance: npt.ArrayLike) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """Per-axis 1σ ``((rotation deg x, y, z), (translation cm x, y, z))`` of a pose covariance ``[6+, 6+]``."""
+    u = pose_uncertainty(covariance, 1.0)
+    return u.rotation_sigma_deg, u.translation_sigma_cm
 
 
 def rotation_error_axes_rad(R_estimate: npt.ArrayLike, R_true: npt.ArrayLike) -> FloatArray:  # noqa: N803

@@ -33,7 +33,8 @@ from radlog.calib.online import OnlineConfig, PoseEstimate, WindowResult, solve_
 from radlog.errors import CalibrationError, InputError, LogFormatError
 from radlog.fsutil import atomic_write_text, check_writable
 from radlog.geometry.extrinsic_io import Extrinsic, from_frame_transform, save_extrinsic, to_frame_transform
-from radlog.geometry.pnp import ExtrinsicSolution, PairSigmas, SolverConfig, solve_extrinsic
+from radlog.geometry.pnp import ExtrinsicSolution, ObjectBiases, PairSigmas, SolverConfig, solve_extrinsic
+from radlog.geometry.uncertainty import sigmas_deg_cm
 from radlog.logio.stage import OutMessage, StageSpec
 from radlog.logio.topics import FrameId, Topic
 
@@ -69,6 +70,14 @@ class SolveStageConfig:
     pair_sigmas: bool = True
     """Weight each pair by its own ``sigma_*`` columns where the table has them (the match stage's point-pair
     model); False: every pair by the solver's global noise model."""
+    object_biases: bool = True
+    """Let the reported covariance carry the offsets the pairs of one object share (the pairs grouped by
+    ``camera_object_id``, each class's spreads from the point model; :class:`~radlog.geometry.pnp.ObjectBiases`).
+    Needs the ``camera_object_id`` and ``class_name`` columns; the estimate itself is unchanged.  False: the
+    covariance of independent pairs (what the pairs' own noise alone allows)."""
+    point_model: str | None = None
+    """Point-pair model JSON the object spreads come from (None: the shipped one, as ``radlog match`` uses;
+    ``prior``: the unfitted prior)."""
     compression: str = "zstd"
     """MCAP chunk compression of the output: zstd, lz4 or none."""
 
@@ -136,6 +145,7 @@ def solve_table(
             )
     t_ns, pts, uv = arrays.timestamp_ns[keep], arrays.points_radar[keep], arrays.uv_px[keep]
     sig = arrays.sigmas[keep] if (config.pair_sigmas and arrays.sigmas is not None) else None
+    biases = _object_biases(df, keep, arrays.sigmas, config) if config.object_biases else None
     solver = config.solver
     if solver.sampling == "blocks" and solver.image_size is None:
         solver = replace(solver, image_size=(intrinsics.width, intrinsics.height))
@@ -175,6 +185,7 @@ def solve_table(
             velocities_radar_mps=None if vr is None else vr[sel],
             velocities_px_per_s=None if vp is None else vp[sel],
             sigmas=None if sig is None else PairSigmas(*(sig[sel, i] for i in range(5))),
+            object_biases=None if biases is None else biases.select(sel),
         )
         rows = keep[sel]
     except CalibrationError:
@@ -185,6 +196,25 @@ def solve_table(
     ext = _extrinsic_for_table(sol, rows, config, windows)
     used_t = arrays.timestamp_ns[rows]
     return SolveOutcome(sol, rows, ext, windows, (int(used_t.min()), int(used_t.max())), df.height)
+
+
+def _object_biases(
+    df: pl.DataFrame, keep: IntArray, sigmas: npt.NDArray[np.float64] | None, config: SolveStageConfig
+) -> ObjectBiases | None:
+    """The kept rows' objects (camera tracks) and the spreads of the offsets each object's pairs share, from the
+    point model by class; None when the table lacks ``camera_object_id`` or ``class_name``."""
+    from radlog.calib.point_model import load_point_model
+
+    group = _track_ids(df, keep)
+    if group is None or "class_name" not in df.columns:
+        return None
+    model = load_point_model(config.point_model)
+    classes = [str(c) for c in df["class_name"].fill_null("").to_list()]
+    nan = np.full(df.height, np.nan)
+    su = sigmas[:, 3] if sigmas is not None else nan
+    sv = sigmas[:, 4] if sigmas is not None else nan
+    spreads = model.object_biases([classes[i] for i in keep], su[keep], sv[keep])
+    return ObjectBiases(group, *spreads)
 
 
 def _track_ids(df: pl.DataFrame, keep: IntArray) -> IntArray | None:
@@ -359,6 +389,17 @@ def format_summary(outcome: SolveOutcome) -> str:
         f"  {'RMSRE (px)':12s}{m.rmsre_px_all:>10.3f}{m.rmsre_px_inliers:>10.3f}",
         "  1σ rotation (deg, camera x y z): " + " ".join(f"{v:.4f}" for v in u.rotation_sigma_deg),
         "  1σ translation (cm, camera x y z): " + " ".join(f"{v:.2f}" for v in u.translation_sigma_cm),
+    ]
+    if u.noise_covariance is not None:
+        rot_n, trans_n = sigmas_deg_cm(u.noise_covariance)
+        lines.append(
+            f"  (1σ with the offsets each of {u.num_objects} objects' pairs share; the pairs' own noise alone: "
+            + " ".join(f"{v:.4f}" for v in rot_n)
+            + " deg, "
+            + " ".join(f"{v:.2f}" for v in trans_n)
+            + " cm)"
+        )
+    lines += [
         f"  chi2/dof {u.chi2_per_dof:.2f}",
         "  t (m): " + " ".join(f"{v:+.4f}" for v in ext.t_m),
         "  q (xyzw): " + " ".join(f"{v:+.6f}" for v in ext.quaternion_xyzw),

@@ -123,3 +123,53 @@ def test_shipped_model_loads_and_was_fitted() -> None:
     assert fit["radar_samples"] > 0 and fit["camera_samples"] > 0
     assert not set(fit["seeds"]) & set(range(100)), "trained on evaluation seeds"
     assert {"car", "person"} <= set(m.classes)
+
+
+def test_fit_recovers_the_spread_of_each_objects_own_offset() -> None:
+    """40 objects, each with its own offset (radar height 1σ 0.1 m, box u 1σ 0.03 of the width) on top of the
+    class's mean and the per-sample noise: the fit finds the class mean as before and the spread over objects."""
+    rng = np.random.default_rng(3)
+    n_obj, per = 40, 60
+    obj = np.repeat(np.arange(n_obj), per)
+    n = obj.size
+    keys = [f"log:{k}" for k in obj]
+    centre = np.column_stack([rng.uniform(-5, 5, n), rng.uniform(5, 20, n), rng.uniform(0.5, 1.5, n)])
+    own_h = rng.normal(0, 0.1, n_obj)[obj]
+    det = centre.copy()
+    det[:, 2] = centre[:, 2] - 0.05 - own_h + rng.normal(0, 0.2, n)
+    boxes = np.column_stack([np.full(n, 100.0), np.full(n, 100.0), np.full(n, 140.0), np.full(n, 200.0)])
+    own_u = rng.normal(0, 0.03, n_obj)[obj]
+    uv = np.column_stack([120.0 + 40.0 * own_u + rng.normal(0, 2.0, n), 150.0 + rng.normal(0, 2.0, n)])
+    model = fit_point_model(
+        RadarSamples(["person"] * n, det, centre, keys), CameraSamples(["person"] * n, boxes, uv, keys)
+    )
+    p = model.for_class("person")
+    assert p.height_offset_m == pytest.approx(0.05, abs=0.03)
+    assert p.bias_height_m == pytest.approx(0.1, rel=0.35)
+    assert p.bias_u == pytest.approx(0.03, rel=0.35)
+    assert p.bias_radial_m < 0.01 and p.bias_v < 0.01  # nothing of the kind was drawn
+    assert p.objects_radar == n_obj and p.objects_camera == n_obj
+    # without object keys, or with too few objects, the prior's spreads stay
+    plain = fit_point_model(RadarSamples(["person"] * n, det, centre), CameraSamples(["person"] * n, boxes, uv))
+    assert plain.for_class("person").bias_height_m == ClassPointModel().bias_height_m
+    assert plain.for_class("person").objects_radar == 0
+    few = fit_point_model(
+        RadarSamples(["person"] * n, det, centre, keys), CameraSamples(["person"] * n, boxes, uv, keys),
+        min_objects=41,
+    )  # fmt: skip
+    assert few.for_class("person").objects_radar == 0
+
+
+def test_object_biases_read_the_box_size_back_from_the_pixel_sigma() -> None:
+    m = PointModel(
+        classes={"car": ClassPointModel(sigma_u=0.05, sigma_v=0.02, bias_u=0.03, bias_v=0.01, bias_height_m=0.2)},
+        pixel_sigma_floor_px=1.0,
+    )
+    boxes = np.array([[100.0, 100.0, 300.0, 180.0]])  # 200 x 80 px
+    pp = m.apply(np.array([[0.0, 10.0, 0.0]]), boxes, ["car"])
+    radial, across, height, u_px, v_px = m.object_biases(["car", "truck"], np.r_[pp.sigma_u_px, np.nan],
+                                                        np.r_[pp.sigma_v_px, np.nan])  # fmt: skip
+    assert u_px[0] == pytest.approx(0.03 * 200.0) and v_px[0] == pytest.approx(0.01 * 80.0)
+    assert height[0] == 0.2
+    assert u_px[1] == 0.0 and v_px[1] == 0.0  # no pixel sigma: no box to scale by
+    assert radial[1] == m.default.bias_radial_m and across[1] == m.default.bias_tangential_m

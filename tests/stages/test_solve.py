@@ -328,3 +328,32 @@ def test_time_offset_is_estimated_from_image_motion(tmp_path: Path) -> None:
     sigma = ext["uncertainty"]["time_offset_sigma_s"]
     assert abs(ext["time_offset_s"] - offset_s) <= max(4 * sigma, 0.005)
     assert "time offset" in res.output
+
+
+def test_object_offsets_widen_the_reported_sigma(tmp_path: Path, stream: Any) -> None:
+    """Pairs grouped into objects (``camera_object_id``): the 1σ carries the offsets each object's pairs share
+    (spreads from the point model by ``class_name``) and keeps the independent-pair 1σ beside it; the estimate is
+    the same; ``--no-object-biases`` reports the independent-pair 1σ alone."""
+    import polars as pl
+
+    table = stream.table.with_columns(
+        (pl.int_range(0, pl.len()) // 20).cast(pl.Int64).alias("camera_object_id"),
+        pl.lit("person").alias("class_name"),
+    )
+    pairs = tmp_path / "objects.parquet"
+    write_pairs(pairs, table)
+    cam = tmp_path / "camera.yaml"
+    write_ros_camera_info(cam, stream.intrinsics)
+    common = ["solve", "--pairs", str(pairs), "--intrinsics", str(cam), "--sampling", "all", *NOISE_ARGS]
+    a, b = tmp_path / "a.json", tmp_path / "b.json"
+    proc = _radlog(*common, "--json", str(a))
+    assert proc.returncode == 0, proc.stderr.decode()
+    assert _radlog(*common, "--json", str(b), "--no-object-biases").returncode == 0
+    with_b, without = json.loads(a.read_text()), json.loads(b.read_text())
+    np.testing.assert_allclose(with_b["rotation_matrix"], without["rotation_matrix"], atol=1e-12)
+    u = with_b["uncertainty"]
+    assert u["objects"] == 30  # 600 pairs, 20 to an object
+    np.testing.assert_allclose(u["noise_only"]["rotation_sigma_deg"], without["uncertainty"]["rotation_sigma_deg"])
+    assert all(w > n for w, n in zip(u["rotation_sigma_deg"], u["noise_only"]["rotation_sigma_deg"], strict=True))
+    assert "noise_only" not in without["uncertainty"] and "objects" not in without["uncertainty"]
+    assert "objects' pairs share" in proc.stderr.decode()
