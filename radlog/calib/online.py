@@ -83,7 +83,7 @@ import numpy as np
 import numpy.typing as npt
 
 from radlog.errors import CalibrationError, InputError
-from radlog.geometry.pnp import ExtrinsicSolution, PairSigmas, SolverConfig, solve_extrinsic
+from radlog.geometry.pnp import ExtrinsicSolution, ObjectBiases, PairSigmas, SolverConfig, solve_extrinsic
 from radlog.geometry.projection import (
     CameraModel,
     HasIntrinsics,
@@ -1033,6 +1033,7 @@ def solve_windows(
     velocities_px_per_s: npt.ArrayLike | None = None,
     track_ids: npt.ArrayLike | None = None,
     sigmas: npt.ArrayLike | None = None,
+    object_biases: ObjectBiases | None = None,
     blocks_out: list[BlockResult] | None = None,
 ) -> list[WindowResult]:
     """Solve every window of the pairs (``t_ns [N]``, ``points_radar [N, 3]``, ``uv_px [N, 2]``) and run the test.
@@ -1040,7 +1041,9 @@ def solve_windows(
     The change-point test runs on disjoint detection blocks (:func:`detect_changes`); each window carries the
     test's state after the blocks that end within it (``alarm`` true when any of them fired); ``track_ids [N]``
     (the camera track of each pair, negative = unknown) serve its track debiasing; ``sigmas [N, 5]`` (the pairs'
-    own 1σ, :func:`detect_changes`) weight the pairs of the blocks and of the windows.  A window that cannot be
+    own 1σ, :func:`detect_changes`) weight the pairs of the blocks and of the windows; ``object_biases`` (the pairs'
+    objects and the spreads of their shared offsets) widen each window's covariance as in the batch solve (the
+    blocks' test sets its own noise scale).  A window that cannot be
     solved (too few pairs, degenerate, no consensus) is reported with its reason.  ``blocks_out``, when given,
     receives every block in time order.  Raises :class:`CalibrationError` when no window could be solved.
     """
@@ -1078,6 +1081,7 @@ def solve_windows(
                 velocities_radar_mps=None if vr is None else vr[rows],
                 velocities_px_per_s=None if vp is None else vp[rows],
                 sigmas=None if sig is None else PairSigmas(*(sig[rows, i] for i in range(5))),
+                object_biases=None if object_biases is None else object_biases.select(rows),
             )
         except CalibrationError as err:
             out.append(WindowResult(start, end, rows, None, str(err), change))

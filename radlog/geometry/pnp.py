@@ -892,7 +892,7 @@ def _uncertainty(
     if biases is None:
         return pose_uncertainty(cov, chi2 / dof)
     group, sigma = biases[0][rows], biases[1][rows]
-    response = _object_offset_response(problem, state, rows, lin, whiten, h_gphi, h_phiphi, sigma)  # [n, 5, G]
+    response = _object_offset_response(problem, rows, lin, whiten, h_gphi, h_phiphi, sigma)  # [n, 5, G]
     groups, index = np.unique(group, return_inverse=True)
     own = group < 0  # an object of its own per row
     meat = reduced.copy()
@@ -908,7 +908,6 @@ def _uncertainty(
 
 def _object_offset_response(
     problem: _Problem,
-    state: _State,
     rows: IntArray,
     lin: _Linearisation,
     whiten: FloatArray,

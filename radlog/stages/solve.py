@@ -168,6 +168,7 @@ def solve_table(
             velocities_px_per_s=vp,
             track_ids=_track_ids(df, keep),
             sigmas=sig,
+            object_biases=biases,
         )
         windows = [w._replace(rows=keep[w.rows]) for w in windows]
         # the final estimate uses the pairs after the latest alarm (those between the estimated change and the
