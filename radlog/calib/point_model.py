@@ -30,7 +30,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -138,6 +138,15 @@ class PointModel:
         """The model of class ``name`` (the default for an unknown class)."""
         return self.classes.get(name, self.default)
 
+    def _field_per_pair(self, class_names: Sequence[str]) -> Callable[[str], FloatArray]:
+        """``name -> [K]``: that field of each of ``K`` pairs' class models."""
+        models = [self.for_class(c) for c in class_names]
+
+        def col(name: str) -> FloatArray:
+            return np.array([float(getattr(m, name)) for m in models], dtype=np.float64)
+
+        return col
+
     def apply(self, points_radar_m: npt.ArrayLike, boxes_px: npt.ArrayLike, class_names: Sequence[str]) -> PairPoints:
         """Move ``K`` matched pairs to the objects' centres and give their 1σ.
 
@@ -151,10 +160,7 @@ class PointModel:
         k = p.shape[0]
         if b.shape[0] != k or len(class_names) != k:
             raise ValueError("points, boxes and class names must have the same length")
-        models = [self.for_class(c) for c in class_names]
-
-        def col(name: str) -> FloatArray:
-            return np.array([float(getattr(m, name)) for m in models], dtype=np.float64)
+        col = self._field_per_pair(class_names)
 
         ground = np.hypot(p[:, 0], p[:, 1])
         scale = np.where(
@@ -188,15 +194,12 @@ class PointModel:
         the box, and a pairs table keeps no box: its size is read back from the pair's own pixel 1σ
         (``sigma_u_px = hypot(floor, sigma_u · width)``, :meth:`apply`); a NaN pixel 1σ gives a zero pixel offset.
         """
-        models = [self.for_class(c) for c in class_names]
-
-        def col(name: str) -> FloatArray:
-            return np.array([float(getattr(m, name)) for m in models], dtype=np.float64)
+        col = self._field_per_pair(class_names)
 
         floor2 = self.pixel_sigma_floor_px**2
         su = np.asarray(sigma_u_px, dtype=np.float64).reshape(-1)
         sv = np.asarray(sigma_v_px, dtype=np.float64).reshape(-1)
-        if su.shape[0] != len(models) or sv.shape[0] != len(models):
+        if su.shape[0] != len(class_names) or sv.shape[0] != len(class_names):
             raise ValueError("class names and pixel sigmas must have the same length")
         width = np.sqrt(np.maximum(np.nan_to_num(su) ** 2 - floor2, 0.0)) / col("sigma_u")
         height = np.sqrt(np.maximum(np.nan_to_num(sv) ** 2 - floor2, 0.0)) / col("sigma_v")
@@ -385,7 +388,8 @@ def fit_point_model(
         if int(np.count_nonzero(m)) >= min_samples:
             d, c = radar.detection_m[m], radar.centre_m[m]
             ground_d, ground_c = np.hypot(d[:, 0], d[:, 1]), np.hypot(c[:, 0], c[:, 1])
-            radial, s_r = _robust_centre_and_sigma(ground_c - ground_d, 0.02)
+            radial_left = ground_c - ground_d
+            radial, s_r = _robust_centre_and_sigma(radial_left, 0.02)
             height, _ = _robust_centre_and_sigma(c[:, 2] - d[:, 2], 0.01)
             az_err = np.arctan2(d[:, 0], d[:, 1]) - np.arctan2(c[:, 0], c[:, 1])
             _, s_az = _robust_centre_and_sigma(np.angle(np.exp(1j * az_err)), math.radians(0.1))
@@ -403,7 +407,7 @@ def fit_point_model(
             if len(radar.object_key) == r_cls.size:
                 los = d[:, :2] / np.maximum(ground_d, 1e-6)[:, None]
                 across = (c[:, 0] - d[:, 0]) * los[:, 1] - (c[:, 1] - d[:, 1]) * los[:, 0]
-                left = np.column_stack([ground_c - ground_d - radial, across, c[:, 2] - z_fixed])
+                left = np.column_stack([radial_left - radial, across, c[:, 2] - z_fixed])
                 keys = np.asarray(radar.object_key, dtype=object)[m]
                 spread, n_obj = _object_spread(keys, left, min_object_samples)
                 if n_obj >= min_objects:
@@ -418,13 +422,13 @@ def fit_point_model(
             b, uv = camera.boxes_px[m], camera.centre_uv_px[m]
             w = np.maximum(b[:, 2] - b[:, 0], 1.0)
             h = np.maximum(b[:, 3] - b[:, 1], 1.0)
-            ou, su = _robust_centre_and_sigma((uv[:, 0] - (b[:, 0] + b[:, 2]) / 2) / w, 1e-3)
-            ov, sv = _robust_centre_and_sigma((uv[:, 1] - (b[:, 1] + b[:, 3]) / 2) / h, 1e-3)
+            frac_u = (uv[:, 0] - (b[:, 0] + b[:, 2]) / 2) / w  # centre's image minus box centre, of the box
+            frac_v = (uv[:, 1] - (b[:, 1] + b[:, 3]) / 2) / h
+            ou, su = _robust_centre_and_sigma(frac_u, 1e-3)
+            ov, sv = _robust_centre_and_sigma(frac_v, 1e-3)
             values.update(offset_u=ou, offset_v=ov, sigma_u=su, sigma_v=sv, samples_camera=int(np.count_nonzero(m)))
             if len(camera.object_key) == c_cls.size:
-                left = np.column_stack(
-                    [(uv[:, 0] - (b[:, 0] + b[:, 2]) / 2) / w - ou, (uv[:, 1] - (b[:, 1] + b[:, 3]) / 2) / h - ov]
-                )
+                left = np.column_stack([frac_u - ou, frac_v - ov])
                 keys = np.asarray(camera.object_key, dtype=object)[m]
                 spread, n_obj = _object_spread(keys, left, min_object_samples)
                 if n_obj >= min_objects:

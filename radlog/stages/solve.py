@@ -145,7 +145,8 @@ def solve_table(
             )
     t_ns, pts, uv = arrays.timestamp_ns[keep], arrays.points_radar[keep], arrays.uv_px[keep]
     sig = arrays.sigmas[keep] if (config.pair_sigmas and arrays.sigmas is not None) else None
-    biases = _object_biases(df, keep, arrays.sigmas, config) if config.object_biases else None
+    track_ids = _track_ids(df, keep)
+    biases = _object_biases(df, keep, track_ids, arrays.sigmas, config) if config.object_biases else None
     solver = config.solver
     if solver.sampling == "blocks" and solver.image_size is None:
         solver = replace(solver, image_size=(intrinsics.width, intrinsics.height))
@@ -166,7 +167,7 @@ def solve_table(
             nominal=nominal_est,
             velocities_radar_mps=vr,
             velocities_px_per_s=vp,
-            track_ids=_track_ids(df, keep),
+            track_ids=track_ids,
             sigmas=sig,
             object_biases=biases,
         )
@@ -200,13 +201,17 @@ def solve_table(
 
 
 def _object_biases(
-    df: pl.DataFrame, keep: IntArray, sigmas: npt.NDArray[np.float64] | None, config: SolveStageConfig
+    df: pl.DataFrame,
+    keep: IntArray,
+    group: IntArray | None,
+    sigmas: npt.NDArray[np.float64] | None,
+    config: SolveStageConfig,
 ) -> ObjectBiases | None:
-    """The kept rows' objects (camera tracks) and the spreads of the offsets each object's pairs share, from the
-    point model by class; None when the table lacks ``camera_object_id`` or ``class_name``."""
+    """The kept rows' objects (``group``: their camera tracks, :func:`_track_ids`) and the spreads of the offsets
+    each object's pairs share, from the point model by class; None when the table lacks ``camera_object_id`` or
+    ``class_name``."""
     from radlog.calib.point_model import load_point_model
 
-    group = _track_ids(df, keep)
     if group is None or "class_name" not in df.columns:
         return None
     model = load_point_model(config.point_model)
