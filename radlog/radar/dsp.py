@@ -295,47 +295,53 @@ class RadProcessor:
         f_d_hz = m / (nd * t_loop)  # Doppler frequency of each output bin
         velocity_mps = f_d_hz * cfg.wavelength_m / 2.0
 
-        # --- TDM phase compensation table [V, D] (V = slots x rx, element v = slot * rx + r).
+        # --- the virtual elements in processing order: the azimuth row, then the elevated ones, then any other.
+        positions = cfg.virtual_positions().reshape(-1, 3)
+        self.layout = layout = array_layout(positions)
+        n_virtual = positions.shape[0]
+        self.has_elevation = bool(layout.elevated_elements) and params.elevation != "none"
+        az = list(layout.azimuth_elements)
+        el = list(layout.elevated_elements) if self.has_elevation else []
+        order = [*az, *el, *(v for v in range(n_virtual) if v not in az and v not in el)]
+        new_index = {v: i for i, v in enumerate(order)}
+        self._n_azimuth, self._n_elevated = n_az, n_el = len(az), len(el)
+        #: ``(start, stop)`` element groups of the processing order; the real rows hold each group's re then im rows
+        self._groups = [(0, n_az), (n_az, n_az + n_el), (n_az + n_el, n_virtual)]
+        #: ``(source start, destination start, count)``: runs of consecutive elements (slot * rx + r) in that order
+        self._element_runs = _runs(order)
+
+        # --- TDM phase compensation table [V, D] (element v = slot * rx + r, rows in processing order).
         slot_dt = cfg.chirp_start_offsets_s()[0]  # [C] start of each TX slot after slot 0
         n_rx = cfg.num_rx
         comp = np.ones((cfg.num_chirps_per_loop, nd), dtype=np.complex128)
         if params.tdm_compensation:
             comp = np.exp(-2j * np.pi * f_d_hz[None, :] * slot_dt[:, None])
-        comp = np.repeat(comp, n_rx, axis=0)  # [V, D]
+        comp = np.repeat(comp, n_rx, axis=0)[order]  # [V, D]
         self._tdm_comp = torch.from_numpy(comp.astype(np.complex64))  # broadcasts over [B, K, V, D]
 
-        # --- azimuth beamformer as a real GEMM: [2A, 2V] @ [2V, cells] -> [re(A); im(A)].
-        positions = cfg.virtual_positions().reshape(-1, 3)
-        self.layout = layout = array_layout(positions)
+        # --- azimuth beamformer as a real GEMM on the azimuth rows: [2A, 2V_az] @ [2V_az, cells] -> [re(A); im(A)].
         kappa = 2.0 * cfg.antenna.spacing_m / cfg.wavelength_m
         self.kappa = kappa
         u_x = -1.0 + 2.0 * np.arange(na) / na
-        n_virtual = positions.shape[0]
-        az = list(layout.azimuth_elements)
         w_az = window(params.azimuth_window, len(az))
-        steer = np.zeros((na, n_virtual), dtype=np.complex128)  # zero weight for non-azimuth elements
-        steer[:, az] = (w_az / w_az.sum())[None, :] * np.exp(
-            1j * np.pi * kappa * u_x[:, None] * positions[az, 0][None, :]
-        )
-        self._w_azimuth = torch.from_numpy(_real_gemm_matrix(steer))  # [2A, 2V] on [re(V); im(V)]
+        steer = (w_az / w_az.sum())[None, :] * np.exp(1j * np.pi * kappa * u_x[:, None] * positions[az, 0][None, :])
+        self._w_azimuth = torch.from_numpy(_real_gemm_matrix(steer))  # [2A, 2V_az] on [re(V_az); im(V_az)]
 
         # --- elevation: beams of the elevated elements and of their reference-row partners.
-        self.has_elevation = bool(layout.elevated_elements) and params.elevation != "none"
         if self.has_elevation:
-            el = list(layout.elevated_elements)
-            pa = list(layout.partner_elements)
+            pa = [new_index[v] for v in layout.partner_elements]  # partners: azimuth elements, 0 <= index < n_az
             ph = np.exp(1j * np.pi * kappa * u_x[:, None] * positions[el, 0][None, :])  # [A, E]
             self._elev_scale = -1.0 / (np.pi * kappa * layout.elevation_dz)
             if params.elevation == "cell":
                 s_e = np.zeros((na, n_virtual), dtype=np.complex128)
                 s_h = np.zeros((na, n_virtual), dtype=np.complex128)
-                s_e[:, el] = ph
+                s_e[:, n_az : n_az + n_el] = ph
                 s_h[:, pa] = ph
-                self._w_elev = torch.from_numpy(np.concatenate([_real_gemm_matrix(s_e), _real_gemm_matrix(s_h)]))
+                self._w_elev = torch.from_numpy(
+                    np.concatenate([_grouped_gemm_matrix(s_e, self._groups), _grouped_gemm_matrix(s_h, self._groups)])
+                )
             else:
-                index, matrix = _cross_beam_tables(ph, el, pa, n_virtual)
-                self._gram_index = torch.from_numpy(index)
-                self._cross_beam = torch.from_numpy(matrix)
+                self._cross_beam = torch.from_numpy(_cross_beam_matrix(ph, pa, n_az))
 
         self.axes = RadAxes(
             range_m=range_m,
@@ -426,18 +432,26 @@ class RadProcessor:
         spec_shape = (*t.shape[:-1], self.range_fft_size)
         spec = torch.fft.fft(t, n=self.range_fft_size, dim=-1, out=self._scratch("spec", spec_shape, torch.complex64))
         spec = spec[..., :k] if self._range_contiguous else spec.index_select(-1, self._range_index)
-        # [B, L, C, R, K] -> [B, K, C, R, L] (one transposing pass, Doppler window applied on the way).
-        slow = self._scratch("slow", (b, k, n_slots, n_rx, self.cfg.num_loops), torch.complex64)
+        # [B, L, C, R, K] -> [B, K, V, L] (one transposing pass, Doppler window applied on the way; the virtual
+        # elements V = C x R in processing order).
+        slow = self._scratch("slow", (b, k, n_virtual, self.cfg.num_loops), torch.complex64)
         view = spec.permute(0, 4, 2, 3, 1)
         if p.remove_static_clutter:
             view = view - view.mean(dim=-1, keepdim=True)
-        torch.mul(view, self._w_doppler, out=slow)
+        view = view.reshape(b, k, n_virtual, -1)
+        for src, dst, count in self._element_runs:
+            torch.mul(view[:, :, src : src + count], self._w_doppler, out=slow[:, :, dst : dst + count])
         dop = self._scratch("dop", (b, k, n_virtual, nd), torch.complex64)
-        torch.fft.fft(slow.view(b, k, n_virtual, -1), n=nd, dim=-1, out=dop)  # [B, K, V, D]
+        torch.fft.fft(slow, n=nd, dim=-1, out=dop)  # [B, K, V, D]
         dop.mul_(self._tdm_comp)
-        real = self._scratch("real", (b, k, 2, n_virtual, nd), torch.float32)
-        torch.stack((dop.real, dop.imag), dim=2, out=real)
-        real = real.view(b * k, 2 * n_virtual, nd)  # [B*K, 2V, D]: re rows then im rows per range bin
+        real = self._scratch("real", (b * k, 2 * n_virtual, nd), torch.float32)
+        dop = dop.view(b * k, n_virtual, nd)
+        for g0, g1 in self._groups:  # [B*K, 2V, D]: per element group, its re rows then its im rows
+            if g1 > g0:
+                real[:, 2 * g0 : g0 + g1].copy_(dop[:, g0:g1].real)
+                real[:, g0 + g1 : 2 * g1].copy_(dop[:, g0:g1].imag)
+        n_az, n_el = self._n_azimuth, self._n_elevated
+        real_az = real[:, : 2 * n_az]  # [B*K, 2V_az, D]
 
         if p.encoding == "complex64":
             cube_t = torch.empty((b, k, na, nd), dtype=torch.complex64)
@@ -454,7 +468,7 @@ class RadProcessor:
         for r0 in range(0, b * k, step):
             r1 = min(b * k, r0 + step)
             n = r1 - r0
-            beams = torch.matmul(self._w_azimuth, real[r0:r1], out=beams_buf[:n])  # [n, 2A, D]
+            beams = torch.matmul(self._w_azimuth, real_az[r0:r1], out=beams_buf[:n])  # [n, 2A, D]
             re, im = beams[:, :na], beams[:, na:]
             power = torch.mul(re, re, out=power_buf[:n])
             power.addcmul_(im, im)  # [n, A, D]
@@ -480,9 +494,10 @@ class RadProcessor:
         if elev_rows is not None:
             elevation = elev_rows.view(b, k, na, nd).numpy()
         elif self.has_elevation:
-            # power-weighted cross-beam over Doppler from the Gram matrix of the real rows (see _cross_beam_tables)
-            gram = torch.bmm(real, real.transpose(1, 2)).view(b * k, -1)  # [B*K, (2V)^2]
-            q = gram[:, self._gram_index] @ self._cross_beam  # [B*K, 2A]: re, im of the cross-beam per azimuth
+            # power-weighted cross-beam over Doppler from a Gram block of the real rows (see _cross_beam_matrix)
+            x_e = real[:, 2 * n_az : 2 * (n_az + n_el)]  # [B*K, 2E, D]
+            gram = torch.bmm(x_e, real_az.transpose(1, 2)).reshape(b * k, -1)  # [B*K, 2E * 2V_az]
+            q = gram @ self._cross_beam  # [B*K, 2A]: re, im of the cross-beam per azimuth
             q_re, q_im = q[:, :na], q[:, na:]
             ang = torch.atan2(q_im, q_re).mul_(self._elev_scale).clamp_(-1.0, 1.0).asin_()
             ang[(q_re == 0) & (q_im == 0)] = float("nan")
@@ -499,38 +514,55 @@ def _real_gemm_matrix(steer: npt.NDArray[np.complex128]) -> npt.NDArray[np.float
     return np.block([[sr, -si], [si, sr]]).astype(np.float32)
 
 
-def _cross_beam_tables(
-    steer: npt.NDArray[np.complex128], elevated: list[int], partners: list[int], n_virtual: int
-) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float32]]:
-    """Tables that give the Doppler-summed cross-beam ``q[a] = sum_d b_e(a, d) conj(b_h(a, d))`` from a Gram matrix.
+def _runs(order: list[int]) -> list[tuple[int, int, int]]:
+    """``(source start, destination start, count)`` of the runs of consecutive values in ``order``."""
+    runs: list[tuple[int, int, int]] = []
+    for dst, src in enumerate(order):
+        if runs and runs[-1][0] + runs[-1][2] == src:
+            runs[-1] = (runs[-1][0], runs[-1][1], runs[-1][2] + 1)
+        else:
+            runs.append((src, dst, 1))
+    return runs
+
+
+def _grouped_gemm_matrix(steer: npt.NDArray[np.complex128], groups: list[tuple[int, int]]) -> npt.NDArray[np.float32]:
+    """:func:`_real_gemm_matrix` for real rows laid out per element group: ``[2A, 2V]`` on, for each ``(g0, g1)``
+    of ``groups``, the re rows of elements ``g0..g1-1`` then their im rows."""
+    full = _real_gemm_matrix(steer)  # on [re(V); im(V)]
+    n_virtual = steer.shape[1]
+    columns = [c for g0, g1 in groups for c in (*range(g0, g1), *range(n_virtual + g0, n_virtual + g1))]
+    return np.ascontiguousarray(full[:, columns])
+
+
+def _cross_beam_matrix(
+    steer: npt.NDArray[np.complex128], partners: list[int], n_azimuth: int
+) -> npt.NDArray[np.float32]:
+    """The matrix that gives the Doppler-summed cross-beam ``q[a] = sum_d b_e(a, d) conj(b_h(a, d))`` from a
+    Gram block.
 
     With ``b_e(a, d) = sum_m s[a, m] e_m(d)`` and ``b_h(a, d) = sum_n s[a, n] h_n(d)`` (``e_m`` the elevated
-    elements, ``h_n`` their partners), ``q[a] = sum_mn s[a, m] conj(s[a, n]) C[m, n]`` with
-    ``C[m, n] = sum_d e_m conj(h_n)``.  If ``X`` stacks the real parts (rows ``0..V-1``) and imaginary
-    parts (rows ``V..2V-1``) of all elements over Doppler and ``G = X X^T``, then
-    ``C = G[re e, re h] + G[im e, im h] + j (G[im e, re h] - G[re e, im h])``.
+    elements, ``h_n`` their partners in the azimuth row, at azimuth index ``partners[n]``),
+    ``q[a] = sum_mn s[a, m] conj(s[a, n]) C[m, n]`` with ``C[m, n] = sum_d e_m conj(h_n)``.  If ``X_e`` stacks
+    the real parts then the imaginary parts of the elevated elements over Doppler (``[2E, D]``), ``X_az`` those of
+    the azimuth row (``[2V_az, D]``), and ``G = X_e X_az^T`` (``[2E, 2V_az]``), then with ``j = partners[n]``
+    ``C[m, n] = G[m, j] + G[E + m, V_az + j] + i (G[E + m, j] - G[m, V_az + j])``.
 
     Returns:
-        ``index`` ``[4 E^2]`` into the flattened ``G`` and ``matrix`` ``[4 E^2, 2A]`` so that
-        ``G_flat[:, index] @ matrix`` is ``[re q, im q]``.
+        ``matrix`` ``[2E * 2V_az, 2A]`` so that ``G_flat @ matrix`` is ``[re q, im q]``.
     """
-    two_v = 2 * n_virtual
-    index: list[int] = []
-    rows: list[npt.NDArray[np.float64]] = []
-    for m, e in enumerate(elevated):
-        for n, h in enumerate(partners):
+    n_e = steer.shape[1]
+    cols = 2 * n_azimuth
+    matrix = np.zeros((2 * n_e * cols, 2 * steer.shape[0]), dtype=np.float64)
+    for m in range(n_e):
+        for n, j in enumerate(partners):
             w = steer[:, m] * np.conj(steer[:, n])  # [A]
             c_re = np.concatenate([w.real, w.imag])  # coefficient of re C in [re q, im q]
             c_im = np.concatenate([-w.imag, w.real])  # coefficient of im C
-            for (r, c), coef in (
-                ((e, h), c_re),
-                ((n_virtual + e, n_virtual + h), c_re),
-                ((n_virtual + e, h), c_im),
-                ((e, n_virtual + h), -c_im),
-            ):
-                index.append(r * two_v + c)
-                rows.append(coef)
-    return np.asarray(index, dtype=np.int64), np.stack(rows).astype(np.float32)
+            matrix[m * cols + j] += c_re
+            matrix[(n_e + m) * cols + n_azimuth + j] += c_re
+            matrix[(n_e + m) * cols + j] += c_im
+            matrix[m * cols + n_azimuth + j] -= c_im
+    return matrix.astype(np.float32)
 
 
 def peak_index(cube: npt.NDArray[np.generic]) -> tuple[int, ...]:

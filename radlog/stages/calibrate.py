@@ -547,7 +547,7 @@ def run_calibrate(
     lab = Path(labels) if labels is not None else None
     if lab is not None and not lab.is_file():
         raise InputError(f"{lab}: labels file does not exist")
-    rad = rad_stage.RadStage(config.rad, src)
+    rad = rad_stage.RadStage(config.rad, src, in_memory=True)  # /radar/rad is never written here (HEAVY_TOPICS)
     engine, scorer = match_stage.make_engine(config.match, src, lab)
     solver = solve_stage._LogCollector(src, config.solve, None, None)
     detect = detect_stage.DetectStage(config.detect, src)

@@ -396,11 +396,12 @@ class DetectStage:
     def _detect_cube(self, message: LogMessage) -> _CubeWork:
         """First half of a /radar/rad message (prefetch thread): decode, power, the detector itself."""
         from radlog.radar.cfar import MagnitudePower, as_power_array, cube_power, detect_cube
-        from radlog.stages.rad import decode_cube
+        from radlog.stages.rad import cube_header, decode_cube
 
-        msg = message.decode()
+        raw = message.decode()
+        msg = cube_header(raw)
         try:
-            cube, elevation = decode_cube(msg)
+            cube, elevation = decode_cube(raw)
         except LogFormatError as err:
             raise LogFormatError(f"{self.source}: {Topic.RADAR_RAD}: {err}") from err
         encoding = _ENCODING_NAMES.get(int(msg.encoding))

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -75,13 +75,35 @@ def heatmap_mono8(range_azimuth_db: npt.NDArray[np.float32], dynamic_range_db: f
     return out
 
 
-class RadStage:
-    """The :class:`~radlog.logio.stage.StageProcessor` of ``radlog rad``."""
+class CubeInMemory(NamedTuple):
+    """A /radar/rad message handed on in memory (``radlog calibrate``, which never writes the channel): the
+    RadCube without its value bytes, and the arrays those bytes would hold.
 
-    def __init__(self, config: RadStageConfig, source: str) -> None:
+    Serialising a frame's megabytes into the message and reading them back (each read of a protobuf bytes
+    field copies them) is most of the cost of passing a cube from one stage to the next; the values are the
+    same.  :func:`decode_cube` and :func:`cube_header` take either form.
+    """
+
+    header: Any
+    """The RadCube with every field but ``data`` and ``elevation_rad``."""
+    cube: npt.NDArray[Any]
+    """``[range, azimuth, doppler]`` values (float16 or complex64)."""
+    elevation_rad: npt.NDArray[np.float16] | None
+    """``[range, azimuth]`` (or ``[range, azimuth, doppler]``) elevation, or None."""
+
+
+class RadStage:
+    """The :class:`~radlog.logio.stage.StageProcessor` of ``radlog rad``.
+
+    ``in_memory``: emit each cube as a :class:`CubeInMemory` instead of a serialisable RadCube (for a chain
+    whose next stage runs in the same process and that does not write /radar/rad).
+    """
+
+    def __init__(self, config: RadStageConfig, source: str, *, in_memory: bool = False) -> None:
         config.validate()
         self.config = config
         self.source = source
+        self.in_memory = in_memory
         self.frames_out = 0
         self._proc: RadProcessor | None = None
         self._buf: npt.NDArray[np.int16] | None = None  # [batch, L, C, R, N, 2] raw I/Q
@@ -190,6 +212,8 @@ class RadStage:
         msg.CopyFrom(self._axes_msg)
         msg.timestamp.CopyFrom(ns_to_timestamp(t_ns))
         msg.frame_index = frame_index
+        if self.in_memory:
+            return CubeInMemory(msg, cube, elevation)
         msg.data = np.ascontiguousarray(cube).astype(cube.dtype.newbyteorder("<"), copy=False).tobytes()
         if elevation is not None:
             msg.elevation_rad = np.ascontiguousarray(elevation, dtype="<f2").tobytes()
@@ -243,12 +267,21 @@ def run_rad(
     return stage.frames_out
 
 
+def cube_header(msg: Any) -> Any:
+    """The RadCube of a /radar/rad message (its header, for a :class:`CubeInMemory`)."""
+    return msg.header if isinstance(msg, CubeInMemory) else msg
+
+
 def decode_cube(msg: Any) -> tuple[npt.NDArray[Any], npt.NDArray[np.float16] | None]:
     """A RadCube's values ``[range, azimuth, doppler]`` (float16 or complex64) and its elevation (or None).
+
+    ``msg``: a RadCube or a :class:`CubeInMemory` (whose arrays are returned as they are).
 
     Raises:
         LogFormatError: the byte counts do not match the shapes, or the encoding is unknown.
     """
+    if isinstance(msg, CubeInMemory):
+        return msg.cube, msg.elevation_rad
     shape = tuple(int(s) for s in msg.shape)
     dtype = {1: "<f2", 2: "<f2", 3: "<c8"}.get(int(msg.encoding))
     if dtype is None or len(shape) != 3:
@@ -268,4 +301,13 @@ def decode_cube(msg: Any) -> tuple[npt.NDArray[Any], npt.NDArray[np.float16] | N
     return cube, elevation
 
 
-__all__ = ["SPEC", "RadStage", "RadStageConfig", "decode_cube", "heatmap_mono8", "run_rad"]
+__all__ = [
+    "SPEC",
+    "CubeInMemory",
+    "RadStage",
+    "RadStageConfig",
+    "cube_header",
+    "decode_cube",
+    "heatmap_mono8",
+    "run_rad",
+]

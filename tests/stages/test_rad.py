@@ -206,3 +206,28 @@ def test_heatmap_mono8_orientation_and_scale() -> None:
     assert img[3, 2] == 255  # nearest range is the bottom row
     assert img[0, 0] == 63  # 30 dB below the peak of a 40 dB scale: int(255 * 10 / 40)
     assert img[1, 1] == 0
+
+
+def test_in_memory_cubes_hold_what_the_serialised_ones_do(tmp_path: Path) -> None:
+    from radlog.stages.rad import CubeInMemory, RadStage, RadStageConfig, cube_header
+
+    src = tmp_path / "in.mcap"
+    _write_log(src)
+    with open_log(src) as reader:
+        messages = [m for m in reader.messages() if m.topic in (Topic.RADAR_CONFIG, Topic.RADAR_ADC)]
+    outs = {}
+    for in_memory in (False, True):
+        stage = RadStage(RadStageConfig(batch_frames=2), "test", in_memory=in_memory)
+        got = [o for m in messages for o in stage.on_message(m)] + list(stage.finish())
+        outs[in_memory] = [o.message for o in got if o.topic == Topic.RADAR_RAD]
+    assert len(outs[True]) == len(outs[False]) == N_FRAMES
+    for wire, mem in zip(outs[False], outs[True], strict=True):
+        assert isinstance(mem, CubeInMemory) and not mem.header.data
+        cube_w, elev_w = decode_cube(wire)
+        cube_m, elev_m = decode_cube(mem)
+        np.testing.assert_array_equal(cube_m, cube_w)
+        assert elev_w is not None and elev_m is not None
+        np.testing.assert_array_equal(elev_m, elev_w)
+        header = cube_header(mem)
+        assert header.frame_index == wire.frame_index and list(header.range_m) == list(wire.range_m)
+        assert cube_header(wire) is wire
