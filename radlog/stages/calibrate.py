@@ -547,16 +547,6 @@ def run_calibrate(
     lab = Path(labels) if labels is not None else None
     if lab is not None and not lab.is_file():
         raise InputError(f"{lab}: labels file does not exist")
-    rad = rad_stage.RadStage(config.rad, src, in_memory=True)  # /radar/rad is never written here (HEAVY_TOPICS)
-    engine, scorer = match_stage.make_engine(config.match, src, lab)
-    solver = solve_stage._LogCollector(src, config.solve, None, None)
-    detect = detect_stage.DetectStage(config.detect, src)
-    stages = [
-        ChainStage("rad", rad, rad_stage.SPEC.consumes),
-        ChainStage("detect", _DetectWithCameraProcess(detect) if use_process else detect, detect_stage.SPEC.consumes),
-        ChainStage("match", engine, match_stage.SPEC.consumes),
-        ChainStage("solve", solver, solve_stage.SPEC.consumes),
-    ]
 
     def run_chain(source: Iterable[MemMessage], chain: list[ChainStage], sink: Any | None, progress: Any) -> None:
         if config.threads >= 2:
@@ -565,8 +555,20 @@ def run_calibrate(
             _run_chain(source, chain, sink, progress)
 
     try:
-        if use_process:
+        if use_process:  # first: its start (torch, the camera models) overlaps this process's model loading
             camera_proc = CameraProcess(config.ingest, config.detect, src)
+        rad = rad_stage.RadStage(config.rad, src, in_memory=True)  # /radar/rad is never written here (HEAVY_TOPICS)
+        engine, scorer = match_stage.make_engine(config.match, src, lab)
+        solver = solve_stage._LogCollector(src, config.solve, None, None)
+        detect = detect_stage.DetectStage(config.detect, src)
+        stages = [
+            ChainStage("rad", rad, rad_stage.SPEC.consumes),
+            ChainStage(
+                "detect", _DetectWithCameraProcess(detect) if use_process else detect, detect_stage.SPEC.consumes
+            ),
+            ChainStage("match", engine, match_stage.SPEC.consumes),
+            ChainStage("solve", solver, solve_stage.SPEC.consumes),
+        ]
         with single_threaded_blas(), Progress(None, "calibrate", unit="frames", quiet=quiet) as progress:
             if output is not None:
                 from radlog.logio.writer import open_output
