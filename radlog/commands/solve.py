@@ -72,8 +72,13 @@ def solve(
         ),
     ] = None,
     sampling: Annotated[
-        str, typer.Option("--sampling", help="blocks: the paper's block sampling; all: every pair.")
-    ] = "blocks",
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            "--sampling",
+            help="blocks: the paper's block sampling (the default); all: every pair (the default with --online: "
+            "one pair per block leaves a window a dozen points, on a street all on one image row).",
+        ),
+    ] = None,
     block_px: Annotated[float, typer.Option("--block-px", help="Side of a sampling block (px).")] = 20.0,
     block_stride: Annotated[
         int, typer.Option("--block-stride", help="Sample every N-th block per axis (2 = every other).")
@@ -235,6 +240,8 @@ time.
         if ransac_threshold <= 0:
             raise InputError(f"--ransac-threshold must be > 0, got {ransac_threshold}")
         threshold_kw = {"inlier_threshold_px" if no_weighting else "inlier_threshold_sigma": ransac_threshold}
+    if sampling is None:
+        sampling = "all" if online else "blocks"
     solver = SolverConfig(
         sampling=sampling,  # type: ignore[arg-type]
         block_px=block_px,

@@ -781,7 +781,15 @@ def solve_extrinsic(
     else:
         sampled = np.arange(n_in, dtype=np.int64)
     p, uv = p_in[sampled], uv_in[sampled]
-    check_degeneracy(p, uv, cfg)
+    try:
+        check_degeneracy(
+            p, uv, cfg, what=f"(block sampling kept {len(sampled)} of {n_in})" if len(sampled) < n_in else ""
+        )
+    except DegenerateGeometryError as err:
+        if cfg.sampling == "blocks" and len(sampled) < n_in:
+            check_degeneracy(p_in, uv_in, cfg)  # degenerate before sampling too: that reason, without a hint
+            raise DegenerateGeometryError(f"{err}; not so with every pair (sampling 'all')") from err
+        raise
 
     range_m, az, el = spherical_from_cartesian(p)
     problem = _Problem(

@@ -207,6 +207,25 @@ def test_degenerate_scene_through_the_solver() -> None:
         solve_extrinsic(pts, uv, cam, ALL)
 
 
+def test_pairs_that_block_sampling_thins_to_too_few_say_so() -> None:
+    # 200 pairs of 4 objects: each object's pixels fall in one 20-px block, so blocks keep about 4 rows
+    rng = np.random.default_rng(75)
+    scene = make_scene(rng, SceneConfig(num_points=4))
+    cam = scene.camera
+    centres = scene.points_radar
+    pts = np.repeat(centres, 50, axis=0) + rng.normal(0.0, 0.01, (200, 3))
+    uv = project_radar_points(pts, scene.R_camera_radar, scene.t_camera_radar_m, cam)
+    blocks = SolverConfig(image_size=(1280, 720))
+    with pytest.raises(DegenerateGeometryError, match=r"block sampling kept \d+ of 200.*not so with every pair"):
+        solve_extrinsic(pts, uv, cam, blocks)
+    # degenerate before sampling too: the reason alone, without the hint
+    line = np.outer(np.linspace(3, 25, 200), [0.2, 1.0, 0.05])
+    with pytest.raises(DegenerateGeometryError, match=r"^radar points are collinear \(spread [^;]*\)$"):
+        solve_extrinsic(line, uv, cam, blocks)
+    sol = solve_extrinsic(pts, uv, cam, ALL)
+    assert rotation_error_deg(sol.R_camera_radar, scene.R_camera_radar) < 1.0
+
+
 def test_no_consensus_is_a_calibration_error() -> None:
     pts, uv = _good(40)  # random pixels: nothing consistent (under an accurate radar, so the gate is tight)
     noise = RadarNoiseModel(0.01, math.radians(0.1), math.radians(0.1))

@@ -177,6 +177,22 @@ def test_mcap_path_gives_the_table_answer_and_passes_channels_through(files: dic
     assert _topics(out2)[Topic.CALIB_RESULT] == 1
 
 
+def test_sampling_defaults_to_blocks_in_batch_and_to_every_pair_online(tmp_path: Path) -> None:
+    from radlog.logio.provenance import parse_chain
+
+    s = sp.make_stream(13, duration_s=20.0, per_frame=3, noise=NOISE, pixel_sigma_px=1.0)
+    pairs, cam = tmp_path / "p.parquet", tmp_path / "cam.yaml"
+    write_pairs(pairs, s.table)
+    write_ros_camera_info(cam, s.intrinsics)
+    for extra, expected in (([], "blocks"), (["--online", "--window", "10s", "--step", "5s"], "all")):
+        out = tmp_path / f"o_{expected}.mcap"
+        res = _invoke("solve", "--pairs", str(pairs), "--intrinsics", str(cam), "-o", str(out), *extra, *NOISE_ARGS)
+        assert res.exit_code == 0, res.output
+        with open_log(str(out)) as reader:
+            chain = parse_chain(reader.provenance())
+        assert chain[-1].stage == "solve" and chain[-1].config["solver"]["sampling"] == expected
+
+
 def test_online_flags_a_planted_jump_and_writes_a_time_series(tmp_path: Path) -> None:
     s = sp.make_stream(12, duration_s=40.0, per_frame=2, jump_at_s=22.0, jump_deg=1.0, noise=NOISE, pixel_sigma_px=1.0)
     pairs, cam = tmp_path / "p.parquet", tmp_path / "cam.yaml"
