@@ -76,6 +76,12 @@ class MatchConfig:
     border_margin_px: float = 2.0
     """A box within this many px of the image border is cut by it: its centre is not the image of the object's
     centre, so it yields no correspondence (it is still tracked and matched).  Negative: keep every box."""
+    occlusion_max_overlap: float = 0.3
+    """A box whose area is covered by more than this fraction by a nearer box (one whose bottom edge lies lower in
+    the image: on a ground plane seen from above, the nearer object) shows only the part left visible, and its
+    centre is not the image of the object's centre: like a cut box, it yields no correspondence (it is still
+    tracked and matched).  1: keep every box.  On the 8 held-out parking-lot minutes (0.3, set before they were
+    run), precision 0.966-0.993 -> 0.988-0.997 and the mean rotation error 0.41 -> 0.35 deg."""
     radar_gate_m: float = 2.0
     """Radar track association: largest distance (m, x/y plane) from the predicted position."""
     vote_gate_m: float = 1.5
@@ -109,6 +115,24 @@ class MatchConfig:
             raise ConfigError(f"box IoU must be in (0, 1), got {self.box_min_iou}")
         if self.radar_max_missed < 0 or self.box_max_missed < 0 or self.bearing_min_weight < 0:
             raise ConfigError("missed-frame limits and bearing_min_weight must be >= 0")
+        if not 0.0 <= self.occlusion_max_overlap <= 1.0:
+            raise ConfigError(f"occlusion overlap must be in [0, 1], got {self.occlusion_max_overlap}")
+
+
+def occluded_boxes(boxes_px: FloatArray, max_overlap: float) -> npt.NDArray[np.bool_]:
+    """``[K]``: boxes ``[K, 4]`` (x_min, y_min, x_max, y_max) covered by more than ``max_overlap`` of their area by
+    one nearer box of the same image — one whose bottom edge lies lower (on a ground plane seen from above the
+    objects, the nearer object hides the farther).  ``max_overlap >= 1``: none.
+    """
+    b = np.asarray(boxes_px, dtype=np.float64).reshape(-1, 4)
+    if max_overlap >= 1.0 or b.shape[0] < 2:
+        return np.zeros(b.shape[0], dtype=bool)
+    iw = np.clip(np.minimum(b[:, None, 2], b[None, :, 2]) - np.maximum(b[:, None, 0], b[None, :, 0]), 0.0, None)
+    ih = np.clip(np.minimum(b[:, None, 3], b[None, :, 3]) - np.maximum(b[:, None, 1], b[None, :, 1]), 0.0, None)
+    area = np.maximum((b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1]), 1e-9)
+    covered = iw * ih / area[:, None]  # [j, k]: fraction of box j inside box k
+    nearer = b[None, :, 3] > b[:, None, 3]  # k's bottom edge below j's
+    return np.asarray(((covered > max_overlap) & nearer).any(axis=1), dtype=bool)
 
 
 def assign(prob: FloatArray, threshold: float) -> tuple[IntArray, IntArray]:

@@ -51,6 +51,13 @@ def match(
     bearing_sigma_deg: Annotated[
         float, typer.Option("--bearing-sigma-deg", help="Spread of azimuth vs box bearing for true matches (deg).")
     ] = 5.0,
+    occlusion_overlap: Annotated[
+        float,
+        typer.Option(
+            "--occlusion-overlap",
+            help="A box covered beyond this fraction by a nearer box yields no correspondence (1: keep all).",
+        ),
+    ] = 0.3,
     compression: CompressionOpt = "zstd",
     drop: DropOpt = None,
     keep: KeepOpt = None,
@@ -75,6 +82,7 @@ def match(
             min_votes=min_votes,
             lookahead_frames=lookahead,
             bearing_sigma_rad=math.radians(bearing_sigma_deg),
+            occlusion_max_overlap=occlusion_overlap,
         ),
         weights=weights,
         point_model=point_model,

@@ -55,6 +55,7 @@ from radlog.calib.matching import (
     bearing_gate,
     box_bearing_rad,
     box_iou,
+    occluded_boxes,
 )
 from radlog.errors import ConfigError, InputError, LogFormatError
 from radlog.logio.records import LogMessage
@@ -329,12 +330,19 @@ class MatchEngine:
             | (b[:, 3] >= height - 1 - margin)
         )
 
+    def cut(self, boxes_px: FloatArray) -> npt.NDArray[np.bool_]:
+        """``[K]`` boxes ``[K, 4]`` of one image that yield no correspondence: cut by the image border
+        (:meth:`cut_by_border`) or hidden in part by a nearer box (``occlusion_max_overlap``,
+        :func:`~radlog.calib.matching.occluded_boxes`).  Their centres are not the images of their objects' centres.
+        """
+        return self.cut_by_border(boxes_px) | occluded_boxes(boxes_px, self.config.match.occlusion_max_overlap)
+
     def _decide(self, entry: _Assigned | None) -> OutMessage | None:
         """The /calib/pairs message of a frame's assignments that the window's votes confirm (None: none)."""
         if entry is None:
             return None
         ok = self.voter.confirmed(entry.camera_tracks, entry.xy_m, entry.frame.t_ns * 1e-9)
-        ok &= ~self.cut_by_border(entry.image.boxes_px[entry.cols])
+        ok &= ~self.cut(entry.image.boxes_px)[entry.cols]  # the whole image: a nearer box may be unassigned
         rows, cols = entry.rows[ok], entry.cols[ok]
         if rows.size == 0:
             return None
@@ -515,8 +523,8 @@ class MatchScore(NamedTuple):
     recalled: int
     """Matchable instances with a correct correspondence."""
     matchable_uncut: int = 0
-    """Of the matchable instances, those whose box the image border does not cut (the only ones that can yield a
-    correspondence: ``border_margin_px``)."""
+    """Of the matchable instances, those whose box is not cut — neither by the image border nor, in part, by a
+    nearer box (the only ones that can yield a correspondence: ``border_margin_px``, ``occlusion_max_overlap``)."""
     recalled_uncut: int = 0
     """Of those, the ones with a correct correspondence."""
 
@@ -539,12 +547,10 @@ class MatchScore(NamedTuple):
 class MatchScorer:
     """Collects, per paired frame, what was matchable and what was matched (hook + emitted pairs)."""
 
-    def __init__(
-        self, truth: GroundTruth, cut_by_border: Callable[[FloatArray], npt.NDArray[np.bool_]] | None = None
-    ) -> None:
+    def __init__(self, truth: GroundTruth, cut: Callable[[FloatArray], npt.NDArray[np.bool_]] | None = None) -> None:
         self.truth = truth
-        self.cut_by_border = cut_by_border
-        """``[K, 4]`` boxes -> ``[K]`` cut by the image border (the engine's rule); None: no box is cut."""
+        self.cut = cut
+        """``[K, 4]`` boxes of one image -> ``[K]`` cut (the engine's :meth:`MatchEngine.cut`); None: no box is."""
         self.matchable = 0
         self.matchable_uncut = 0
         self._frames: dict[tuple[int, int], tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]] = {}
@@ -556,7 +562,7 @@ class MatchScorer:
         cid = self.truth.camera_ids(image)
         both = set(rid[rid >= 0].tolist()) & set(cid[cid >= 0].tolist())
         self.matchable += len(both)
-        cut = self.cut_by_border(image.boxes_px) if self.cut_by_border is not None else np.zeros(cid.shape, bool)
+        cut = self.cut(image.boxes_px) if self.cut is not None else np.zeros(cid.shape, bool)
         uncut = both & set(cid[(cid >= 0) & ~cut].tolist())
         self.matchable_uncut += len(uncut)
         self._uncut.update((frame.frame_index, int(o)) for o in uncut)
@@ -611,7 +617,7 @@ def make_engine(config: MatchStageConfig, source: str, labels: Path | None) -> t
     scorer = MatchScorer(GroundTruth(labels)) if labels is not None else None
     engine = MatchEngine(config, source, model, hook=scorer.hook if scorer is not None else None)
     if scorer is not None:
-        scorer.cut_by_border = engine.cut_by_border
+        scorer.cut = engine.cut
     engine.keep_emitted = scorer is not None
     return engine, scorer
 
@@ -679,7 +685,7 @@ def format_summary(run: MatchRun, labels_note: str | None = None) -> str:
         lines.append(
             f"match vs labels{f' ({labels_note})' if labels_note else ''}: precision {s.precision:.3f} "
             f"({s.correct}/{s.pairs}), recall {s.recall:.3f} ({s.recalled}/{s.matchable} matchable object-frames; "
-            f"{s.recall_uncut:.3f} of the {s.matchable_uncut} whose box the image border does not cut)"
+            f"{s.recall_uncut:.3f} of the {s.matchable_uncut} whose box neither the border nor a nearer box cuts)"
         )
     return "\n".join(lines)
 

@@ -19,6 +19,7 @@ from radlog.calib.matching import (
     box_iou,
     class_extent_m,
     correspondence_points,
+    occluded_boxes,
 )
 from radlog.errors import ConfigError
 
@@ -164,9 +165,29 @@ def test_match_config_validation() -> None:
         MatchConfig(threshold=1.5).validate()
     with pytest.raises(ConfigError):
         MatchConfig(window_frames=3, min_votes=4).validate()
+    with pytest.raises(ConfigError, match="occlusion"):
+        MatchConfig(occlusion_max_overlap=1.5).validate()
 
 
 def test_assign_prefers_one_strong_pair_to_two_weak_ones() -> None:
     p = np.array([[0.9, 0.6], [0.6, 0.0]])
     rows, cols = assign(p, 0.5)
     assert list(zip(rows.tolist(), cols.tolist(), strict=True)) == [(0, 0)]
+
+
+def test_occluded_boxes_are_those_a_nearer_box_covers() -> None:
+    boxes = np.array(
+        [
+            [1178.0, 277.0, 1274.0, 351.0],  # a parked car far off, its left part behind a passing car
+            [880.0, 265.0, 1237.0, 408.0],  # the passing car: bottom edge lower, nearer
+            [100.0, 200.0, 180.0, 400.0],  # a person on their own
+            [150.0, 150.0, 400.0, 300.0],  # a car behind the person (bottom edge higher): 8 % covered
+        ]
+    )
+    # 61 % of the parked car's box lies inside the nearer car's
+    np.testing.assert_array_equal(occluded_boxes(boxes, 0.6), [True, False, False, False])
+    np.testing.assert_array_equal(occluded_boxes(boxes, 0.65), [False, False, False, False])
+    np.testing.assert_array_equal(occluded_boxes(boxes, 0.05), [True, False, False, True])
+    # the nearer box is never the occluded one, however much the farther one overlaps it
+    assert not occluded_boxes(boxes[[1, 0]], 0.0)[0]
+    assert not occluded_boxes(boxes, 1.0).any() and occluded_boxes(np.zeros((0, 4)), 0.2).shape == (0,)

@@ -204,7 +204,7 @@ def test_recall_counts_boxes_cut_by_the_border_apart(weights: Path, tmp_path: Pa
     base = MatchStageConfig(weights=str(weights))
     scores = {}
     for margin in (-1.0, 2.0, 1e6):
-        cfg = replace(base, match=replace(base.match, border_margin_px=margin))
+        cfg = replace(base, match=replace(base.match, border_margin_px=margin, occlusion_max_overlap=1.0))
         score = run_match(cfg, str(log), str(tmp_path / f"p{margin}.mcap"), quiet=True).score
         assert score is not None
         scores[margin] = score
@@ -212,6 +212,27 @@ def test_recall_counts_boxes_cut_by_the_border_apart(weights: Path, tmp_path: Pa
     assert (keep_all.matchable_uncut, keep_all.recalled_uncut) == (keep_all.matchable, keep_all.recalled)
     assert default.matchable_uncut <= default.matchable and default.recalled_uncut <= default.recalled
     assert cut_all.pairs == 0 and cut_all.matchable_uncut == 0 and cut_all.matchable == keep_all.matchable
+
+
+def test_boxes_a_nearer_box_hides_yield_no_pairs(tmp_path: Path, weights: Path) -> None:
+    """A box covered in part by a nearer box yields no correspondence; the score's second recall leaves it out."""
+    from dataclasses import replace
+
+    from radlog.calib.matching import occluded_boxes
+
+    log = write_synthetic_log(tmp_path / "det.mcap", seed=3)
+    base = MatchStageConfig(weights=str(weights))
+    runs = {}
+    for overlap in (1.0, 0.0):
+        cfg = replace(base, match=replace(base.match, border_margin_px=-1.0, occlusion_max_overlap=overlap))
+        runs[overlap] = run_match(cfg, str(log), str(tmp_path / f"o{overlap}.mcap"), quiet=True)
+    keep, strict = runs[1.0].score, runs[0.0].score
+    assert keep is not None and strict is not None
+    assert (keep.matchable_uncut, keep.matchable) == (keep.matchable, strict.matchable)
+    assert strict.matchable_uncut < strict.matchable and 0 < strict.pairs < keep.pairs
+    # no emitted pair of the strict run has a box that a nearer box of its image overlaps
+    for _frame, image, _rows, cols in runs[0.0].engine.emitted:
+        assert not occluded_boxes(image.boxes_px, 0.0)[cols].any()
 
 
 def _frame_with(xyz: list[list[float]], frame_index: int = 0) -> Any:
