@@ -18,7 +18,8 @@ from radlog.models.discriminator import DEFAULT_WEIGHTS
 from radlog.stages.match import MatchStageConfig
 
 # a short capture: few frames to vote over, so the votes are made easy to get
-MATCH = MatchStageConfig(match=MatchConfig(window_frames=4, min_votes=2))
+#: Short vote windows for the 1 s captures; every box yields pairs (the occlusion rule leaves their solve too few).
+MATCH = MatchStageConfig(match=MatchConfig(window_frames=4, min_votes=2, occlusion_max_overlap=1.0))
 
 
 def _pairs(path: Path) -> list[Any]:
