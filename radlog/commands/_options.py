@@ -83,12 +83,22 @@ PointModelOpt = Annotated[
 ]
 """``--point-model``: the point-pair model (match, calibrate); None = the shipped one."""
 
+OcclusionOverlapOpt = Annotated[
+    float,
+    typer.Option(
+        "--occlusion-overlap",
+        help="A box covered beyond this fraction by a nearer box yields no correspondence (1: keep all).",
+    ),
+]
+"""``--occlusion-overlap``: :attr:`radlog.calib.matching.MatchConfig.occlusion_max_overlap` (match, calibrate)."""
+
 __all__ = [
     "CompressionOpt",
     "DiscriminatorWeightsOpt",
     "DropOpt",
     "InputArg",
     "KeepOpt",
+    "OcclusionOverlapOpt",
     "OutputOpt",
     "PointModelOpt",
     "QuietOpt",

@@ -6,7 +6,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from radlog.commands._options import DiscriminatorWeightsOpt, PointModelOpt, QuietOpt
+from radlog.commands._options import DiscriminatorWeightsOpt, OcclusionOverlapOpt, PointModelOpt, QuietOpt
 
 
 def calibrate(
@@ -70,6 +70,7 @@ def calibrate(
     time_offset: Annotated[
         float, typer.Option("--time-offset", help="Prior camera-clock minus radar-clock offset (s).")
     ] = 0.0,
+    occlusion_overlap: OcclusionOverlapOpt = 0.3,
     labels: Annotated[
         Optional[str],  # noqa: UP045
         typer.Option("--labels", help="labels.jsonl to score the matches against (scoring only).", metavar="JSONL"),
@@ -88,6 +89,7 @@ def calibrate(
     """
     from dataclasses import replace
 
+    from radlog.calib.matching import MatchConfig
     from radlog.calib.online import OnlineConfig
     from radlog.commands.solve import _parse_duration_s
     from radlog.errors import ConfigError
@@ -125,7 +127,12 @@ def calibrate(
             load_discriminator(weights),
             **({} if radar_detector is None else {"radar_detector": radar_detector}),
         ),
-        match=MatchStageConfig(weights=weights, point_model=point_model, time_offset_s=time_offset),
+        match=MatchStageConfig(
+            match=MatchConfig(occlusion_max_overlap=occlusion_overlap),
+            weights=weights,
+            point_model=point_model,
+            time_offset_s=time_offset,
+        ),
         solve=solve_cfg,
         threads=threads,
         camera_process=camera_process,

@@ -13,6 +13,7 @@ from radlog.commands._options import (
     DropOpt,
     InputArg,
     KeepOpt,
+    OcclusionOverlapOpt,
     OutputOpt,
     PointModelOpt,
     QuietOpt,
@@ -51,13 +52,7 @@ def match(
     bearing_sigma_deg: Annotated[
         float, typer.Option("--bearing-sigma-deg", help="Spread of azimuth vs box bearing for true matches (deg).")
     ] = 5.0,
-    occlusion_overlap: Annotated[
-        float,
-        typer.Option(
-            "--occlusion-overlap",
-            help="A box covered beyond this fraction by a nearer box yields no correspondence (1: keep all).",
-        ),
-    ] = 0.3,
+    occlusion_overlap: OcclusionOverlapOpt = 0.3,
     compression: CompressionOpt = "zstd",
     drop: DropOpt = None,
     keep: KeepOpt = None,

@@ -148,6 +148,11 @@ def test_calibrate_bad_inputs(tmp_path: Path) -> None:
     assert res.exit_code == 2
     assert "radlog: error:" in res.stderr
     assert not (tmp_path / "x.json").exists()
+    res = CliRunner().invoke(
+        app, ["calibrate", str(tmp_path / "empty"), "--json", str(tmp_path / "x.json"), "--occlusion-overlap", "2"]
+    )
+    assert res.exit_code == 2 and "occlusion overlap must be in [0, 1]" in res.stderr
+    assert not (tmp_path / "x.json").exists()
 
 
 def test_pipelined_chain_raises_a_front_error_and_stops() -> None:

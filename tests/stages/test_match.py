@@ -194,6 +194,10 @@ def test_match_bad_options(tmp_path: Path) -> None:
     assert res.exit_code == 2
     res = CliRunner().invoke(app, ["match", str(tmp_path / "x.mcap"), "-o", str(tmp_path / "y"), "--weights", "n.pt"])
     assert res.exit_code == 2
+    res = CliRunner().invoke(
+        app, ["match", str(tmp_path / "x.mcap"), "-o", str(tmp_path / "y"), "--occlusion-overlap", "-0.1"]
+    )
+    assert res.exit_code == 2 and "occlusion overlap must be in [0, 1]" in res.stderr
 
 
 def test_recall_counts_boxes_cut_by_the_border_apart(weights: Path, tmp_path: Path) -> None:
