@@ -526,13 +526,19 @@ def _cost(problem: _Problem, lin: _Linearisation, state: _State, rows: IntArray,
     return float(np.sum(rho) + np.sum(prior * prior))
 
 
+def _irls_weights(problem: _Problem, lin: _Linearisation) -> FloatArray:
+    """``[N]`` robust IRLS weights of the rows of ``lin`` (0 for rows that do not project)."""
+    cfg = problem.cfg
+    _, w = _robust(np.where(np.isfinite(lin.s), lin.s, 0.0), cfg.robust_loss, cfg.robust_scale)
+    return np.where(lin.valid, w, 0.0)
+
+
 def _normal_equations(
     problem: _Problem, lin: _Linearisation, state: _State, rows: IntArray, free_el: BoolArray
 ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
     """``(H_gg [G, G], g_g [G], H_gφ [N, G], H_φφ [N], g_φ [N])`` with robust IRLS weights (H_φφ = 1 for fixed φ)."""
     cfg = problem.cfg
-    _, w = _robust(np.where(np.isfinite(lin.s), lin.s, 0.0), cfg.robust_loss, cfg.robust_scale)
-    w = np.where(lin.valid, w, 0.0)
+    w = _irls_weights(problem, lin)
     h_gg = np.einsum("n,nig,nih->gh", w, lin.jg, lin.jg)
     g_g = np.einsum("n,nig,ni->g", w, lin.jg, lin.e)
     inv_var = 1.0 / cfg.no_elevation_prior_sigma_rad**2
@@ -930,9 +936,7 @@ def _object_offset_response(
     offset's 1σ (``∂uv_i`` the pixel change per unit offset), so that rows with a free elevation respond only
     through what their elevation cannot absorb; the robust weights are the refinement's.
     """
-    cfg = problem.cfg
-    _, w = _robust(np.where(np.isfinite(lin.s), lin.s, 0.0), cfg.robust_loss, cfg.robust_scale)
-    w = np.where(lin.valid, w, 0.0)
+    w = _irls_weights(problem, lin)
     az = problem.azimuth_rad[rows]
     n = rows.size
     radial = np.stack([np.sin(az), np.cos(az), np.zeros(n)], axis=-1)  # x = r sinθ, y = r cosθ
