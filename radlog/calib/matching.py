@@ -127,10 +127,7 @@ def occluded_boxes(boxes_px: FloatArray, max_overlap: float) -> npt.NDArray[np.b
     b = np.asarray(boxes_px, dtype=np.float64).reshape(-1, 4)
     if max_overlap >= 1.0 or b.shape[0] < 2:
         return np.zeros(b.shape[0], dtype=bool)
-    iw = np.clip(np.minimum(b[:, None, 2], b[None, :, 2]) - np.maximum(b[:, None, 0], b[None, :, 0]), 0.0, None)
-    ih = np.clip(np.minimum(b[:, None, 3], b[None, :, 3]) - np.maximum(b[:, None, 1], b[None, :, 1]), 0.0, None)
-    area = np.maximum((b[:, 2] - b[:, 0]) * (b[:, 3] - b[:, 1]), 1e-9)
-    covered = iw * ih / area[:, None]  # [j, k]: fraction of box j inside box k
+    covered = _box_intersections(b, b) / np.maximum(_box_areas(b), 1e-9)[:, None]  # [j, k]: part of j inside k
     nearer = b[None, :, 3] > b[:, None, 3]  # k's bottom edge below j's
     return np.asarray(((covered > max_overlap) & nearer).any(axis=1), dtype=bool)
 
@@ -170,18 +167,26 @@ def assign(prob: FloatArray, threshold: float) -> tuple[IntArray, IntArray]:
 # ------------------------------------------------------------------------------------------------ trackers
 
 
-def box_iou(a: FloatArray, b: FloatArray) -> FloatArray:
-    """IoU of boxes ``a [N, 4]`` and ``b [M, 4]`` (x_min, y_min, x_max, y_max px) -> ``[N, M]``."""
-    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
-    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
+def _box_areas(b: FloatArray) -> FloatArray:
+    """``[N]`` areas of boxes ``[N, 4]`` (px², 0 for an empty box)."""
+    return np.asarray(np.clip(b[:, 2] - b[:, 0], 0, None) * np.clip(b[:, 3] - b[:, 1], 0, None), dtype=np.float64)
+
+
+def _box_intersections(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``[N, M]`` intersection areas (px²) of boxes ``a [N, 4]`` and ``b [M, 4]``."""
     x0 = np.maximum(a[:, None, 0], b[None, :, 0])
     y0 = np.maximum(a[:, None, 1], b[None, :, 1])
     x1 = np.minimum(a[:, None, 2], b[None, :, 2])
     y1 = np.minimum(a[:, None, 3], b[None, :, 3])
-    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
-    area_a = np.clip(a[:, 2] - a[:, 0], 0, None) * np.clip(a[:, 3] - a[:, 1], 0, None)
-    area_b = np.clip(b[:, 2] - b[:, 0], 0, None) * np.clip(b[:, 3] - b[:, 1], 0, None)
-    union = area_a[:, None] + area_b[None, :] - inter
+    return np.asarray(np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None), dtype=np.float64)
+
+
+def box_iou(a: FloatArray, b: FloatArray) -> FloatArray:
+    """IoU of boxes ``a [N, 4]`` and ``b [M, 4]`` (x_min, y_min, x_max, y_max px) -> ``[N, M]``."""
+    a = np.asarray(a, dtype=np.float64).reshape(-1, 4)
+    b = np.asarray(b, dtype=np.float64).reshape(-1, 4)
+    inter = _box_intersections(a, b)
+    union = _box_areas(a)[:, None] + _box_areas(b)[None, :] - inter
     return np.where(union > 0, inter / np.maximum(union, 1e-12), 0.0)
 
 
