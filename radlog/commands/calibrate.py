@@ -87,55 +87,62 @@ def calibrate(
     piped stages (radlog ingest | rad | detect | match | solve).  The labels of a simulated capture are never
     read unless --labels names them, and then only to score the matches.
     """
-    from dataclasses import replace
+    from radlog.stages.calibrate import CameraProcess, camera_process_wanted, print_summary
 
-    from radlog.calib.matching import MatchConfig
-    from radlog.calib.online import OnlineConfig
-    from radlog.commands.solve import _parse_duration_s
-    from radlog.errors import ConfigError
-    from radlog.models.discriminator import load_discriminator
-    from radlog.stages.calibrate import (
-        CalibrateConfig,
-        default_solve_config,
-        detect_config_for,
-        print_summary,
-        run_calibrate,
-    )
-    from radlog.stages.ingest import IngestConfig
-    from radlog.stages.match import MatchStageConfig
+    # First of all (before torch is imported here): the child's imports overlap this process's. run_calibrate
+    # starts it, or closes it unused.
+    child = CameraProcess() if camera_process and camera_process_wanted(camera_detector) else None
+    try:
+        from dataclasses import replace
 
-    if sampling not in ("all", "blocks"):
-        raise ConfigError(f"--sampling: use all or blocks, got '{sampling}'")
-    solve_cfg = default_solve_config()
-    solve_cfg = replace(
-        solve_cfg,
-        solver=replace(solve_cfg.solver, sampling="all" if sampling == "all" else "blocks"),
-        estimate_time_offset=estimate_time_offset,
-        point_model=point_model,  # the object spreads of the covariance come from the model the matcher used
-    )
-    if online:
+        from radlog.calib.matching import MatchConfig
+        from radlog.calib.online import OnlineConfig
+        from radlog.commands.solve import _parse_duration_s
+        from radlog.errors import ConfigError
+        from radlog.models.discriminator import load_discriminator
+        from radlog.stages.calibrate import CalibrateConfig, default_solve_config, detect_config_for, run_calibrate
+        from radlog.stages.ingest import IngestConfig
+        from radlog.stages.match import MatchStageConfig
+
+        if sampling not in ("all", "blocks"):
+            raise ConfigError(f"--sampling: use all or blocks, got '{sampling}'")
+        solve_cfg = default_solve_config()
         solve_cfg = replace(
             solve_cfg,
-            online=replace(
-                OnlineConfig(), window_s=_parse_duration_s(window, "--window"), step_s=_parse_duration_s(step, "--step")
-            ),
+            solver=replace(solve_cfg.solver, sampling="all" if sampling == "all" else "blocks"),
+            estimate_time_offset=estimate_time_offset,
+            point_model=point_model,  # the object spreads of the covariance come from the model the matcher used
         )
-    cfg = CalibrateConfig(
-        ingest=IngestConfig(capture_dir=capture_dir),
-        detect=detect_config_for(
-            camera_detector,
-            load_discriminator(weights),
-            **({} if radar_detector is None else {"radar_detector": radar_detector}),
-        ),
-        match=MatchStageConfig(
-            match=MatchConfig(occlusion_max_overlap=occlusion_overlap),
-            weights=weights,
-            point_model=point_model,
-            time_offset_s=time_offset,
-        ),
-        solve=solve_cfg,
-        threads=threads,
-        camera_process=camera_process,
-    )
-    run = run_calibrate(cfg, json_path=json_path, output=output, ros_yaml=ros_yaml, labels=labels, quiet=quiet)
+        if online:
+            solve_cfg = replace(
+                solve_cfg,
+                online=replace(
+                    OnlineConfig(),
+                    window_s=_parse_duration_s(window, "--window"),
+                    step_s=_parse_duration_s(step, "--step"),
+                ),
+            )
+        cfg = CalibrateConfig(
+            ingest=IngestConfig(capture_dir=capture_dir),
+            detect=detect_config_for(
+                camera_detector,
+                load_discriminator(weights),
+                **({} if radar_detector is None else {"radar_detector": radar_detector}),
+            ),
+            match=MatchStageConfig(
+                match=MatchConfig(occlusion_max_overlap=occlusion_overlap),
+                weights=weights,
+                point_model=point_model,
+                time_offset_s=time_offset,
+            ),
+            solve=solve_cfg,
+            threads=threads,
+            camera_process=camera_process,
+        )
+        run = run_calibrate(
+            cfg, json_path=json_path, output=output, ros_yaml=ros_yaml, labels=labels, quiet=quiet, camera_process=child
+        )
+    finally:
+        if child is not None:
+            child.close()
     print_summary(run)

@@ -202,9 +202,11 @@ CAMERA_QUEUE: int = 64
 _CHILD_GONE = "calibrate's camera process ended without a result"
 
 
-def camera_process_wanted(detect: DetectStageConfig) -> bool:
-    """Whether calibrate's camera half is worth a process of its own: a camera detector that runs a network."""
-    return detect.camera_detector not in ("none",) and not detect.camera_detector.startswith("import:")
+def camera_process_wanted(detect: DetectStageConfig | str) -> bool:
+    """Whether calibrate's camera half is worth a process of its own: a camera detector (the config's, or the
+    one named) that runs a network."""
+    name = detect if isinstance(detect, str) else detect.camera_detector
+    return name != "none" and not name.startswith("import:")
 
 
 class CameraProcess:
@@ -217,14 +219,15 @@ class CameraProcess:
     in the child is raised here as the same radlog error class; :meth:`close` ends the child.
     """
 
-    def __init__(self, ingest: IngestConfig, detect: DetectStageConfig, source: str) -> None:
+    def __init__(self) -> None:
+        """Start the child.  It imports its modules (torch, OpenCV, the camera models) at once, then waits for
+        :meth:`start`'s configs: a caller can start it before its own imports and model loading."""
         import os
         import subprocess
         from multiprocessing.connection import Connection
 
         # A fresh interpreter (python -m radlog.stages.camera_process), not multiprocessing's fork (this process
         # runs threads) or spawn (which re-runs the caller's main module: a script without a __main__ guard).
-        from radlog.stages.camera_process import config_json
         from radlog.threads import single_threaded_env
 
         read_fd, write_fd = os.pipe()
@@ -241,11 +244,6 @@ class CameraProcess:
             write_fd = -1
             if proc.stdin is None:  # not with stdin=PIPE
                 raise CalibrationError("calibrate's camera process has no input pipe")
-            try:
-                proc.stdin.write(config_json(ingest, detect, source))
-                proc.stdin.close()
-            except OSError:  # the child died at once: its end of the pipe reports it
-                pass
         except BaseException:  # e.g. Ctrl-C right now: the child must not outlive this
             if proc is not None:
                 proc.kill()
@@ -255,7 +253,24 @@ class CameraProcess:
                     os.close(fd)
             raise
         self._proc = proc
+        self._stdin = proc.stdin
         self._conn = Connection(read_fd, writable=False)
+
+    def start(self, ingest: IngestConfig, detect: DetectStageConfig, source: str) -> None:
+        """Send the child its work (once): the capture to read and the camera half of ``detect`` to run.
+
+        Raises:
+            CalibrationError: the child was started already.
+        """
+        from radlog.stages.camera_process import config_json
+
+        if self._stdin.closed:
+            raise CalibrationError("calibrate's camera process was started already")
+        try:
+            self._stdin.write(config_json(ingest, detect, source))
+            self._stdin.close()
+        except OSError:  # the child died: reading its pipe reports it (_CHILD_GONE)
+            pass
 
     def _records(self) -> Iterator[tuple[int, int, int, MemMessage]]:
         """The child's records, decoded, until its ``end`` (its ``error`` raised as the same radlog error)."""
@@ -287,9 +302,13 @@ class CameraProcess:
         return run_ahead(self._records(), CAMERA_QUEUE, "radlog-calibrate-camera-pipe")
 
     def close(self) -> None:
-        """End the child (at once if it is still running) and the pipe."""
+        """End the child (at once if it is still running) and the pipes; a second call does nothing more."""
         import subprocess
 
+        try:
+            self._stdin.close()  # not started: the child reads no configs and ends by itself
+        except OSError:  # it has gone
+            pass
         if self._proc.poll() is None:
             self._proc.terminate()
         try:
@@ -516,10 +535,14 @@ def run_calibrate(
     ros_yaml: str | None = None,
     labels: str | None = None,
     quiet: bool | None = None,
+    camera_process: CameraProcess | None = None,
 ) -> CalibrateRun:
     """Run the whole chain on ``config.ingest.capture_dir``; writes ``json_path`` (and ``output``, ``ros_yaml``).
 
-    ``labels``: a labels.jsonl to score the matches against (scoring only).
+    ``labels``: a labels.jsonl to score the matches against (scoring only).  ``camera_process``: a
+    :class:`CameraProcess` the caller made ahead, so that the child's imports overlap the caller's; this run
+    starts it if the config wants a camera process, and closes it in any case.  Without one, a run that wants a
+    camera process makes its own.
     """
     from radlog.progress import Progress
     from radlog.stages import detect as detect_stage
@@ -530,33 +553,38 @@ def run_calibrate(
     from radlog.threads import single_threaded_blas
 
     t0 = time.monotonic()
-    config.validate()
-    for path, what in ((output, "output log"), (json_path, "extrinsic JSON"), (ros_yaml, "ROS YAML")):
-        _check_output_dir(path, what)
-    src = str(config.ingest.capture_dir)
-    camera_proc: CameraProcess | None = None
-
-    def remote_camera() -> Iterator[tuple[int, int, int, MemMessage]]:
-        if camera_proc is None:
-            raise CalibrationError("calibrate's camera process is not running")
-        return camera_proc.messages()
-
-    use_process = config.camera_process and camera_process_wanted(config.detect)
-    # checks the capture before the stages load their models
-    messages = capture_messages(config.ingest, remote_camera if use_process else None)
-    lab = Path(labels) if labels is not None else None
-    if lab is not None and not lab.is_file():
-        raise InputError(f"{lab}: labels file does not exist")
-
-    def run_chain(source: Iterable[MemMessage], chain: list[ChainStage], sink: Any | None, progress: Any) -> None:
-        if config.threads >= 2:
-            _run_chain_pipelined(source, chain, sink, progress, split=1)  # ingest + rad | detect + match + solve
-        else:
-            _run_chain(source, chain, sink, progress)
-
+    camera_proc: CameraProcess | None = camera_process
     try:
+        config.validate()
+        for path, what in ((output, "output log"), (json_path, "extrinsic JSON"), (ros_yaml, "ROS YAML")):
+            _check_output_dir(path, what)
+        src = str(config.ingest.capture_dir)
+
+        def remote_camera() -> Iterator[tuple[int, int, int, MemMessage]]:
+            if camera_proc is None:
+                raise CalibrationError("calibrate's camera process is not running")
+            return camera_proc.messages()
+
+        use_process = config.camera_process and camera_process_wanted(config.detect)
+        if not use_process and camera_proc is not None:
+            camera_proc.close()
+            camera_proc = None
+        # checks the capture before the stages load their models
+        messages = capture_messages(config.ingest, remote_camera if use_process else None)
+        lab = Path(labels) if labels is not None else None
+        if lab is not None and not lab.is_file():
+            raise InputError(f"{lab}: labels file does not exist")
+
+        def run_chain(source: Iterable[MemMessage], chain: list[ChainStage], sink: Any | None, progress: Any) -> None:
+            if config.threads >= 2:
+                _run_chain_pipelined(source, chain, sink, progress, split=1)  # ingest + rad | detect + match + solve
+            else:
+                _run_chain(source, chain, sink, progress)
+
         if use_process:  # first: its start (torch, the camera models) overlaps this process's model loading
-            camera_proc = CameraProcess(config.ingest, config.detect, src)
+            if camera_proc is None:
+                camera_proc = CameraProcess()
+            camera_proc.start(config.ingest, config.detect, src)
         rad = rad_stage.RadStage(config.rad, src, in_memory=True)  # /radar/rad is never written here (HEAVY_TOPICS)
         engine, scorer = match_stage.make_engine(config.match, src, lab)
         solver = solve_stage._LogCollector(src, config.solve, None, None)

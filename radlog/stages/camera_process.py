@@ -142,6 +142,22 @@ def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: An
         conn.close()
 
 
+def _import_ahead() -> None:
+    """Import what :func:`serve` will need (torch, OpenCV, the camera models) while the parent, which started
+    this process first, still does its own imports and loads its models.  A module that fails to import is left
+    for :func:`serve` to report."""
+    import importlib
+
+    try:
+        from radlog.radar.dsp import import_torch
+
+        import_torch()
+        for name in ("cv2", "radlog.models.camera_yolo", "radlog.models.image_embedding", "radlog.vision.detectors"):
+            importlib.import_module(name)
+    except ImportError:
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point: ``FD`` (the pipe's write end) as the one argument; the configs as JSON on stdin."""
     from multiprocessing.connection import Connection
@@ -152,6 +168,7 @@ def main(argv: list[str] | None = None) -> int:
         print("usage: python -m radlog.stages.camera_process FD (configs as JSON on stdin)", file=sys.stderr)
         return 2
     conn = Connection(int(args[0]), readable=False)
+    _import_ahead()
     raw = sys.stdin.buffer.read()
     if not raw:  # the parent ended before it sent the configs (e.g. it was interrupted): nothing to do
         return 1

@@ -153,6 +153,45 @@ def test_calibrate_bad_inputs(tmp_path: Path) -> None:
     )
     assert res.exit_code == 2 and "occlusion overlap must be in [0, 1]" in res.stderr
     assert not (tmp_path / "x.json").exists()
+    assert _camera_children() == []  # the CLI starts its camera process first, and ends it on bad input too
+
+
+def _camera_children() -> list[Any]:
+    """This process's camera processes (radlog.stages.camera_process) that are still alive."""
+    import psutil
+
+    alive = []
+    for c in psutil.Process().children(recursive=True):
+        try:
+            if "radlog.stages.camera_process" in " ".join(c.cmdline()) and c.status() != psutil.STATUS_ZOMBIE:
+                alive.append(c)
+        except psutil.Error:  # it ended meanwhile
+            pass
+    return alive
+
+
+def test_a_camera_process_made_ahead_is_closed_when_the_run_does_not_want_it(tmp_path: Path) -> None:
+    """run_calibrate closes a camera process handed to it that the config does not use, and one of a failed run."""
+    from radlog.errors import CalibrationError
+    from radlog.stages.calibrate import CalibrateConfig, CameraProcess, run_calibrate
+    from radlog.stages.detect import DetectStageConfig
+    from radlog.stages.ingest import IngestConfig
+
+    for detector, error in (("import:x.csv", InputError), ("builtin", InputError)):
+        child = CameraProcess()
+        cfg = CalibrateConfig(
+            ingest=IngestConfig(capture_dir=str(tmp_path / "nope")), detect=DetectStageConfig(camera_detector=detector)
+        )
+        with pytest.raises(error):
+            run_calibrate(cfg, json_path=str(tmp_path / "x.json"), camera_process=child)
+        assert child._proc.poll() is not None  # ended, and reaped
+        child.close()  # a second close does nothing more
+    child = CameraProcess()
+    child.close()  # never started: it ends, reading no configs
+    assert child._proc.poll() is not None
+    with pytest.raises(CalibrationError, match="started already"):
+        child.start(IngestConfig(capture_dir=str(tmp_path)), DetectStageConfig(), "src")
+    assert _camera_children() == []
 
 
 def test_pipelined_chain_raises_a_front_error_and_stops() -> None:
@@ -187,12 +226,19 @@ def test_pipelined_chain_raises_a_front_error_and_stops() -> None:
     assert Count.seen == 3  # frames 0-2 went through; nothing after the error
 
 
-def _chain_log(cap: Path, tmp: Path, camera_process: bool, name: str) -> tuple[Any, list[tuple[str, int, bytes]]]:
-    """calibrate with the built-in camera detector: (the JSON or the error text, the log's camera-side messages)."""
+def _chain_log(
+    cap: Path, tmp: Path, camera_process: bool, name: str, ahead: bool = False
+) -> tuple[Any, list[tuple[str, int, bytes]]]:
+    """calibrate with the built-in camera detector: (the JSON or the error text, the log's camera-side messages).
+
+    ``ahead``: the camera process is made before the run (as the CLI does) and handed to it.
+    """
     from radlog.errors import CalibrationError
     from radlog.models.discriminator import load_discriminator
-    from radlog.stages.calibrate import CalibrateConfig, detect_config_for, run_calibrate
+    from radlog.stages.calibrate import CalibrateConfig, CameraProcess, detect_config_for, run_calibrate
     from radlog.stages.ingest import IngestConfig
+
+    child = CameraProcess() if ahead else None
 
     cfg = CalibrateConfig(
         ingest=IngestConfig(capture_dir=str(cap)),
@@ -202,7 +248,7 @@ def _chain_log(cap: Path, tmp: Path, camera_process: bool, name: str) -> tuple[A
     )
     js, log = tmp / f"{name}.json", tmp / f"{name}.mcap"
     try:
-        run_calibrate(cfg, json_path=str(js), output=str(log), quiet=True)
+        run_calibrate(cfg, json_path=str(js), output=str(log), quiet=True, camera_process=child)
         result: Any = json.loads(js.read_text())
     except CalibrationError as err:  # a 1 s capture may be degenerate: then both fail the same way
         result = str(err)
@@ -217,9 +263,12 @@ def _chain_log(cap: Path, tmp: Path, camera_process: bool, name: str) -> tuple[A
 def test_camera_process_gives_the_in_process_chain(piped: dict[str, Any], tmp_path: Path) -> None:
     """The camera half of detect in a child process: the same images, detections, pairs and result."""
     remote = _chain_log(piped["cap"], tmp_path, True, "remote")
+    ahead = _chain_log(piped["cap"], tmp_path, True, "ahead", ahead=True)  # made before the run, as the CLI does
     local = _chain_log(piped["cap"], tmp_path, False, "local")
     assert sum(1 for t, _, _ in local[1] if t == Topic.CAMERA_DETECTIONS) == 30  # one per image of the 1 s capture
     assert remote == local
+    assert ahead == local
+    assert _camera_children() == []
 
 
 def test_camera_process_error_is_the_in_process_error(piped: dict[str, Any], tmp_path: Path) -> None:
