@@ -53,17 +53,19 @@ class RadarDetection(_message.Message):
     def __init__(self, x: _Optional[float] = ..., y: _Optional[float] = ..., z: _Optional[float] = ..., range_m: _Optional[float] = ..., azimuth_rad: _Optional[float] = ..., elevation_rad: _Optional[float] = ..., radial_velocity_mps: _Optional[float] = ..., score: _Optional[float] = ..., class_name: _Optional[str] = ..., embedding: _Optional[_Iterable[float]] = ..., has_elevation: _Optional[bool] = ..., range_bin_min: _Optional[int] = ..., range_bin_max: _Optional[int] = ..., azimuth_bin_min: _Optional[int] = ..., azimuth_bin_max: _Optional[int] = ..., doppler_bin_min: _Optional[int] = ..., doppler_bin_max: _Optional[int] = ..., has_bins: _Optional[bool] = ..., num_cells: _Optional[int] = ...) -> None: ...
 
 class RadarDetections(_message.Message):
-    __slots__ = ("timestamp", "frame_id", "frame_index", "detector", "detections", "embedding_name")
+    __slots__ = ("timestamp", "frame_id", "frame_index", "detector", "detections", "embedding_name", "range_bins")
     TIMESTAMP_FIELD_NUMBER: _ClassVar[int]
     FRAME_ID_FIELD_NUMBER: _ClassVar[int]
     FRAME_INDEX_FIELD_NUMBER: _ClassVar[int]
     DETECTOR_FIELD_NUMBER: _ClassVar[int]
     DETECTIONS_FIELD_NUMBER: _ClassVar[int]
     EMBEDDING_NAME_FIELD_NUMBER: _ClassVar[int]
+    RANGE_BINS_FIELD_NUMBER: _ClassVar[int]
     timestamp: _timestamp_pb2.Timestamp
     frame_id: str
     frame_index: int
     detector: str
     detections: _containers.RepeatedCompositeFieldContainer[RadarDetection]
     embedding_name: str
-    def __init__(self, timestamp: _Optional[_Union[datetime.datetime, _timestamp_pb2.Timestamp, _Mapping]] = ..., frame_id: _Optional[str] = ..., frame_index: _Optional[int] = ..., detector: _Optional[str] = ..., detections: _Optional[_Iterable[_Union[RadarDetection, _Mapping]]] = ..., embedding_name: _Optional[str] = ...) -> None: ...
+    range_bins: int
+    def __init__(self, timestamp: _Optional[_Union[datetime.datetime, _timestamp_pb2.Timestamp, _Mapping]] = ..., frame_id: _Optional[str] = ..., frame_index: _Optional[int] = ..., detector: _Optional[str] = ..., detections: _Optional[_Iterable[_Union[RadarDetection, _Mapping]]] = ..., embedding_name: _Optional[str] = ..., range_bins: _Optional[int] = ...) -> None: ...

@@ -82,6 +82,10 @@ class MatchConfig:
     centre is not the image of the object's centre: like a cut box, it yields no correspondence (it is still
     tracked and matched).  1: keep every box.  On the 8 held-out parking-lot minutes (0.3, set before they were
     run), precision 0.966-0.993 -> 0.988-0.997 and the mean rotation error 0.41 -> 0.35 deg."""
+    radar_range_margin_bins: int = 1
+    """A radar detection whose extent reaches within this many bins of the cube's last range bin is cut by the
+    radar's range limit: its point is nearer than the object's centre, so, like a cut box, it yields no
+    correspondence (it is still tracked and matched).  Negative: keep every detection."""
     radar_gate_m: float = 2.0
     """Radar track association: largest distance (m, x/y plane) from the predicted position."""
     vote_gate_m: float = 1.5

@@ -208,9 +208,9 @@ def radar_points_from_cloud(cols: dict[str, npt.NDArray[np.float64]], source: st
 
 
 def radar_detections_message(
-    objects: RadarObjects, t_ns: int, frame_index: int, detector: str, embedding_name: str
+    objects: RadarObjects, t_ns: int, frame_index: int, detector: str, embedding_name: str, range_bins: int = 0
 ) -> Any:
-    """radlog.RadarDetections of ``objects``."""
+    """radlog.RadarDetections of ``objects`` (``range_bins``: the cube's, 0 when they did not come from one)."""
     from radlog._proto import RadarDetections_pb2
     from radlog.logio.timeconv import ns_to_timestamp
 
@@ -220,6 +220,7 @@ def radar_detections_message(
         frame_index=frame_index,
         detector=detector,
         embedding_name=embedding_name,
+        range_bins=range_bins,
     )
     for i in range(objects.count):
         d = msg.detections.add()
@@ -557,7 +558,7 @@ class DetectStage:
         return [
             OutMessage(
                 Topic.RADAR_DETECTIONS,
-                radar_detections_message(objects, t_ns, int(msg.frame_index), name, emb_name),
+                radar_detections_message(objects, t_ns, int(msg.frame_index), name, emb_name, len(work.range_m)),
                 message.log_time_ns,
             ),
             OutMessage(Topic.RADAR_POINTS, detection_points_message(objects, t_ns), message.log_time_ns),

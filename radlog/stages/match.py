@@ -122,6 +122,10 @@ class RadarFrame(NamedTuple):
     track_id: npt.NDArray[np.int64]
     detector: str = ""
     """The message's ``detector`` ("cfar-ca", "yolo-rad-v1", ...; empty when unknown)."""
+    range_bin_max: npt.NDArray[np.int64] | None = None
+    """``[N]`` last range bin of each detection's extent (-1 where it has none); None: no extents."""
+    range_bins: int = 0
+    """Range bins of the cube the detections came from (0: unknown)."""
 
 
 class ImageFrame(NamedTuple):
@@ -163,6 +167,8 @@ def decode_radar_detections(msg: Any, log_time_ns: int) -> RadarFrame:
         msg.embedding_name,
         np.full(n, -1, dtype=np.int64),
         msg.detector,
+        np.array([d.range_bin_max if d.has_bins else -1 for d in dets], dtype=np.int64),
+        int(msg.range_bins),
     )
 
 
@@ -337,12 +343,24 @@ class MatchEngine:
         """
         return self.cut_by_border(boxes_px) | occluded_boxes(boxes_px, self.config.match.occlusion_max_overlap)
 
+    def radar_cut(self, frame: RadarFrame) -> npt.NDArray[np.bool_]:
+        """``[N]`` detections of one radar frame whose extent reaches within ``radar_range_margin_bins`` of the
+        cube's last range bin: the range limit cuts the object, so its radar point is nearer than its centre, and
+        it yields no correspondence (it is still tracked and matched).  Detections without an extent, or from a cube
+        of unknown size, are kept."""
+        n = frame.xyz_m.shape[0]
+        margin = self.config.match.radar_range_margin_bins
+        if margin < 0 or frame.range_bins <= 0 or frame.range_bin_max is None:
+            return np.zeros(n, dtype=bool)
+        return np.asarray(frame.range_bin_max >= frame.range_bins - 1 - margin, dtype=bool)
+
     def _decide(self, entry: _Assigned | None) -> OutMessage | None:
         """The /calib/pairs message of a frame's assignments that the window's votes confirm (None: none)."""
         if entry is None:
             return None
         ok = self.voter.confirmed(entry.camera_tracks, entry.xy_m, entry.frame.t_ns * 1e-9)
         ok &= ~self.cut(entry.image.boxes_px)[entry.cols]  # the whole image: a nearer box may be unassigned
+        ok &= ~self.radar_cut(entry.frame)[entry.rows]
         rows, cols = entry.rows[ok], entry.cols[ok]
         if rows.size == 0:
             return None
@@ -524,7 +542,8 @@ class MatchScore(NamedTuple):
     """Matchable instances with a correct correspondence."""
     matchable_uncut: int = 0
     """Of the matchable instances, those whose box is not cut — neither by the image border nor, in part, by a
-    nearer box (the only ones that can yield a correspondence: ``border_margin_px``, ``occlusion_max_overlap``)."""
+    nearer box — and whose radar detection is not cut by the range limit (the only ones that can yield a
+    correspondence: ``border_margin_px``, ``occlusion_max_overlap``, ``radar_range_margin_bins``)."""
     recalled_uncut: int = 0
     """Of those, the ones with a correct correspondence."""
 
@@ -547,10 +566,17 @@ class MatchScore(NamedTuple):
 class MatchScorer:
     """Collects, per paired frame, what was matchable and what was matched (hook + emitted pairs)."""
 
-    def __init__(self, truth: GroundTruth, cut: Callable[[FloatArray], npt.NDArray[np.bool_]] | None = None) -> None:
+    def __init__(
+        self,
+        truth: GroundTruth,
+        cut: Callable[[FloatArray], npt.NDArray[np.bool_]] | None = None,
+        radar_cut: Callable[[RadarFrame], npt.NDArray[np.bool_]] | None = None,
+    ) -> None:
         self.truth = truth
         self.cut = cut
         """``[K, 4]`` boxes of one image -> ``[K]`` cut (the engine's :meth:`MatchEngine.cut`); None: no box is."""
+        self.radar_cut = radar_cut
+        """A radar frame -> ``[N]`` detections cut by the range limit (:meth:`MatchEngine.radar_cut`); None: none."""
         self.matchable = 0
         self.matchable_uncut = 0
         self._frames: dict[tuple[int, int], tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]] = {}
@@ -563,7 +589,8 @@ class MatchScorer:
         both = set(rid[rid >= 0].tolist()) & set(cid[cid >= 0].tolist())
         self.matchable += len(both)
         cut = self.cut(image.boxes_px) if self.cut is not None else np.zeros(cid.shape, bool)
-        uncut = both & set(cid[(cid >= 0) & ~cut].tolist())
+        radar_cut = self.radar_cut(frame) if self.radar_cut is not None else np.zeros(rid.shape, bool)
+        uncut = both & set(cid[(cid >= 0) & ~cut].tolist()) & set(rid[(rid >= 0) & ~radar_cut].tolist())
         self.matchable_uncut += len(uncut)
         self._uncut.update((frame.frame_index, int(o)) for o in uncut)
         self._frames[(frame.frame_index, image.t_ns)] = (rid, cid)
@@ -617,7 +644,7 @@ def make_engine(config: MatchStageConfig, source: str, labels: Path | None) -> t
     scorer = MatchScorer(GroundTruth(labels)) if labels is not None else None
     engine = MatchEngine(config, source, model, hook=scorer.hook if scorer is not None else None)
     if scorer is not None:
-        scorer.cut = engine.cut
+        scorer.cut, scorer.radar_cut = engine.cut, engine.radar_cut
     engine.keep_emitted = scorer is not None
     return engine, scorer
 

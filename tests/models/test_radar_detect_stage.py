@@ -68,6 +68,8 @@ def test_yolo_detections_carry_3dcnn_features_and_find_the_cars(
     near = total = 0
     for msg, truth in zip(dets, cars, strict=True):
         assert msg.detector == "yolo-rad-v1" and msg.embedding_name == EMBEDDING_NAME  # type: ignore[attr-defined]
+        assert msg.range_bins == 256  # type: ignore[attr-defined]  # the cube's (256 ADC samples, complex)
+        assert all(d.range_bin_max < msg.range_bins for d in msg.detections)  # type: ignore[attr-defined]
         xyz = np.array([[d.x, d.y, d.z] for d in msg.detections]).reshape(-1, 3)  # type: ignore[attr-defined]
         for d in msg.detections:  # type: ignore[attr-defined]
             assert len(d.embedding) == FeatureGeometry().embedding_dim and d.class_name in CLASSES

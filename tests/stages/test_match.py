@@ -239,6 +239,35 @@ def test_boxes_a_nearer_box_hides_yield_no_pairs(tmp_path: Path, weights: Path) 
         assert not occluded_boxes(image.boxes_px, 0.0)[cols].any()
 
 
+def test_detections_the_range_limit_cuts_yield_no_pairs(tmp_path: Path, weights: Path) -> None:
+    """A detection whose extent reaches the cube's last range bins is cut (the range limit hides the object's far
+    part); extents and the cube's size come from /radar/detections; no extent or an unknown cube: kept."""
+    from dataclasses import replace
+
+    from radlog._proto.RadarDetections_pb2 import RadarDetections
+    from radlog.models.discriminator import load_discriminator
+    from radlog.stages.match import MatchEngine, decode_radar_detections
+
+    msg = RadarDetections(frame_index=4, range_bins=256)
+    for last in (255, 254, 253, 100):
+        d = msg.detections.add(x=1.0, y=20.0, range_m=20.0, has_bins=True, range_bin_min=last - 5, range_bin_max=last)
+    msg.detections.add(x=0.0, y=24.9, range_m=24.9)  # no extent (e.g. a point-cloud cluster)
+    frame = decode_radar_detections(msg, 0)
+    assert frame.range_bins == 256 and frame.range_bin_max is not None
+    assert frame.range_bin_max.tolist() == [255, 254, 253, 100, -1] and d.range_bin_max == 100
+    base = MatchStageConfig(weights=str(weights))
+    model = load_discriminator(str(weights))
+    cuts = {}
+    for margin in (1, 0, -1):
+        cfg = replace(base, match=replace(base.match, radar_range_margin_bins=margin))
+        cuts[margin] = MatchEngine(cfg, "src", model).radar_cut(frame).tolist()
+    assert cuts[1] == [True, True, False, False, False]  # the default: the last two bins
+    assert cuts[0] == [True, False, False, False, False]
+    assert cuts[-1] == [False] * 5  # negative: keep every detection
+    unknown = frame._replace(range_bins=0)  # a log written before the cube's size was recorded
+    assert not MatchEngine(base, "src", model).radar_cut(unknown).any()
+
+
 def _frame_with(xyz: list[list[float]], frame_index: int = 0) -> Any:
     from radlog.stages.match import RadarFrame
 
