@@ -215,8 +215,8 @@ class CameraProcess:
 
     ``CameraProcess()`` starts the child, which imports its modules while the caller goes on; :meth:`start` then
     gives it its work.  :meth:`messages` gives the camera messages in :func:`camera_messages`'s form, each image
-    carrying the detect outputs made for it (``MemMessage.precomputed``); :class:`_DetectWithCameraProcess` passes those on.
-    The outputs are those the detect stage makes in this process (the same code on the same bytes).  An error
+    carrying the detect outputs made for it (``MemMessage.precomputed``); :class:`_DetectWithCameraProcess` passes
+    those on.  The outputs are those the detect stage makes in this process (the same code on the same bytes).  An error
     in the child is raised here as the same radlog error class; :meth:`close` ends the child.
     """
 
