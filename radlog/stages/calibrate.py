@@ -202,11 +202,10 @@ CAMERA_QUEUE: int = 64
 _CHILD_GONE = "calibrate's camera process ended without a result"
 
 
-def camera_process_wanted(detect: DetectStageConfig | str) -> bool:
-    """Whether calibrate's camera half is worth a process of its own: a camera detector (the config's, or the
-    one named) that runs a network."""
-    name = detect if isinstance(detect, str) else detect.camera_detector
-    return name != "none" and not name.startswith("import:")
+def camera_process_wanted(camera_detector: str) -> bool:
+    """Whether calibrate's camera half is worth a process of its own: a camera detector (by its name, as
+    ``DetectStageConfig.camera_detector`` holds it) that runs a network."""
+    return camera_detector != "none" and not camera_detector.startswith("import:")
 
 
 class CameraProcess:
@@ -566,7 +565,7 @@ def run_calibrate(
                 raise CalibrationError("calibrate's camera process is not running")
             return camera_proc.messages()
 
-        use_process = config.camera_process and camera_process_wanted(config.detect)
+        use_process = config.camera_process and camera_process_wanted(config.detect.camera_detector)
         if not use_process and camera_proc is not None:
             camera_proc.close()
             camera_proc = None
