@@ -250,11 +250,11 @@ def test_detections_the_range_limit_cuts_yield_no_pairs(tmp_path: Path, weights:
 
     msg = RadarDetections(frame_index=4, range_bins=256)
     for last in (255, 254, 253, 100):
-        d = msg.detections.add(x=1.0, y=20.0, range_m=20.0, has_bins=True, range_bin_min=last - 5, range_bin_max=last)
+        msg.detections.add(x=1.0, y=20.0, range_m=20.0, has_bins=True, range_bin_min=last - 5, range_bin_max=last)
     msg.detections.add(x=0.0, y=24.9, range_m=24.9)  # no extent (e.g. a point-cloud cluster)
     frame = decode_radar_detections(msg, 0)
     assert frame.range_bins == 256 and frame.range_bin_max is not None
-    assert frame.range_bin_max.tolist() == [255, 254, 253, 100, -1] and d.range_bin_max == 100
+    assert frame.range_bin_max.tolist() == [255, 254, 253, 100, -1]
     base = MatchStageConfig(weights=str(weights))
     model = load_discriminator(str(weights))
     cuts = {}
