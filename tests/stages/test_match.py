@@ -268,6 +268,35 @@ def test_detections_the_range_limit_cuts_yield_no_pairs(tmp_path: Path, weights:
     assert not MatchEngine(base, "src", model).radar_cut(unknown).any()
 
 
+def test_scorer_leaves_range_cut_detections_out_of_the_uncut_recall(tmp_path: Path) -> None:
+    """An object seen by both sensors counts as matchable; it can yield a correspondence (the second recall) only
+    if one of its radar detections is not cut by the range limit (and its box is not cut)."""
+    import json
+
+    from radlog.calib.matching import BoxTracks
+    from radlog.stages.match import GroundTruth, ImageFrame, MatchScorer
+
+    box3d = {"center_m": [0.0, 24.0, 0.0], "size_m": [4.5, 1.8, 1.5], "rotation_matrix": np.eye(3).tolist()}
+    labels = tmp_path / "labels.jsonl"
+    labels.write_text(
+        json.dumps(
+            {"sensor": "radar", "frame_index": 0, "t_ns": 0, "objects": [{"object_id": 5, "box3d_radar": box3d}]}
+        )
+        + "\n"
+        + json.dumps({"sensor": "camera", "t_ns": 0, "objects": [{"object_id": 5, "bbox_px": [100, 100, 200, 160]}]})
+        + "\n"
+    )
+    truth = GroundTruth(labels)
+    one = np.zeros(1)
+    tracks = BoxTracks(np.zeros(1, np.int64), one, one, one, np.ones(1, np.int64))
+    image = ImageFrame(0, np.array([[100.0, 100.0, 200.0, 160.0]]), ("car",), np.zeros((1, 1)), "x", tracks)
+    frame = _frame_with([[0.0, 24.0, 0.0], [0.5, 23.5, 0.0]])  # two detections of object 5
+    for cut, uncut in (([True, True], 0), ([True, False], 1), ([False, False], 1)):
+        scorer = MatchScorer(truth, radar_cut=lambda f, c=cut: np.array(c))
+        scorer.hook(frame, image, np.zeros((2, 1, 1)))
+        assert (scorer.matchable, scorer.matchable_uncut) == (1, uncut), cut
+
+
 def _frame_with(xyz: list[list[float]], frame_index: int = 0) -> Any:
     from radlog.stages.match import RadarFrame
 
