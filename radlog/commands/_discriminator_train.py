@@ -42,11 +42,19 @@ def discriminator(
     camera_embedding: Annotated[
         str, typer.Option("--camera-embedding", help="radlog detect --camera-embedding of the training logs.")
     ] = "crop-hist-hog-v1",
+    camera_boxes: Annotated[
+        str,
+        typer.Option(
+            "--camera-boxes",
+            help="Comma-separated sources of the training pairs' camera boxes: labels (the simulator's silhouette "
+            "boxes) and/or a camera detector (builtin: the one calibrate runs). The last one validates.",
+        ),
+    ] = "labels",
 ) -> None:
     """Train the common-feature discriminator on simulated parking-lot captures (labels give the pairs).
 
-    Camera boxes for training come from the simulator's labels; radar detections from the detect stage
-    (--radar-detector).
+    Camera boxes for training come from the simulator's labels and/or a camera detector (--camera-boxes); radar
+    detections from the detect stage (--radar-detector).
     The weights hold the embedding pair they were trained on (set by --radar-features / --camera-embedding);
     match refuses logs with other embeddings.
     """
@@ -60,6 +68,7 @@ def discriminator(
         radar_detector=radar_detector,
         radar_features=radar_features,
         camera_embedding=camera_embedding,
+        camera_boxes=tuple(part.strip() for part in camera_boxes.split(",")),
     )
     command = "radlog train discriminator " + " ".join(shlex.quote(a) for a in sys.argv[3:])
     rep = train_discriminator(cfg, work, out, command=command)

@@ -4,16 +4,23 @@ Recipe (what :func:`train_discriminator` does):
 
 1. Simulate ``parking-lot`` captures for the training seeds (default 1000–1005; evaluation uses seeds 0–99,
    see ``pipelines/bench_calib.py``), ``seconds`` each.
-2. Run ingest → rad → detect on each (radar: the configured detector, CFAR by default; camera: boxes made
-   from the simulator's labels — the renderer's tight silhouette boxes of objects at least 30 % visible —
-   imported with ``--camera-detector import:``; this is the only place labels become detections, and it
-   is training/benchmark-only).  A capture directory's ``det.mcap`` is reused when present.
+2. Run ingest → rad → detect on each, once per source of camera boxes (``camera_boxes``).  Radar: the
+   configured detector, CFAR by default.  Camera: ``labels``, boxes made from the simulator's labels (the
+   renderer's tight silhouette boxes of objects at least 30 % visible, imported with ``--camera-detector
+   import:``; this is the only place labels become detections, and it is training/benchmark-only), and/or a
+   camera detector (``builtin``: the one ``radlog calibrate`` runs).  A capture directory's
+   ``det-….mcap`` is reused when present.
 3. Feed each log through the match stage's own :class:`~radlog.stages.match.MatchEngine` without a model:
    the same trackers and the same :func:`~radlog.models.discriminator.pair_features` as at inference; every
    (detection, box) pair of every paired frame is a sample, positive when the labels give both the same
-   object id.
-4. Train the MLP (Adam, class-balanced BCE) on all captures but the last, validate on the last; the shipped
-   weights are refit on all captures for the epoch count that was best on validation.
+   object id (a detector's box is that object's when it overlaps its labelled box by IoU ≥ 0.5).
+4. Train the MLP (Adam, class-balanced BCE) on all captures but the last, validate on the last (on the pairs
+   of the last box source: the detector's, the boxes inference sees); the shipped weights are refit on all
+   captures for the epoch count that was best on validation.
+
+Why the detector's boxes too: trained on the labels' boxes alone, the model learns cues (range against box
+size, the crop's look) from boxes that inference never sees — the built-in detector's box of a close car is
+tens of px short of its silhouette — and refuses many true pairs of close cars and people at inference.
 
 The metrics file records the embeddings, the seeds, the validation AUC/accuracy and the command.
 """
@@ -71,6 +78,10 @@ class TrainConfig:
     """``radlog detect --radar-features`` of the training logs (none: the CFAR detector's cfar-stats-v1)."""
     camera_embedding: str = "crop-hist-hog-v1"
     """``radlog detect --camera-embedding`` of the training logs."""
+    camera_boxes: tuple[str, ...] = ("labels",)
+    """Where the camera boxes of the training pairs come from; each capture gives the pairs of every source:
+    ``labels`` (the simulator's silhouette boxes, TRAINING ONLY) or a ``radlog detect --camera-detector`` value
+    (``builtin``: the detector ``radlog calibrate`` runs).  The last source's pairs validate."""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` for an impossible option."""
@@ -80,6 +91,11 @@ class TrainConfig:
             raise ConfigError("training seeds must be disjoint from the evaluation seeds 0-99")
         if self.seconds <= 0 or self.epochs < 1 or self.batch_size < 1 or self.learning_rate <= 0:
             raise ConfigError("seconds, epochs, batch size and learning rate must be > 0")
+        if not self.camera_boxes or len(set(self.camera_boxes)) != len(self.camera_boxes):
+            raise ConfigError(f"camera boxes: one or more distinct sources are needed, got {list(self.camera_boxes)}")
+        for source in self.camera_boxes:
+            if source != "labels" and not source.strip():
+                raise ConfigError("camera boxes: an empty source name")
         from radlog.models.discriminator import check_trainable_radar_detector
 
         check_trainable_radar_detector(self.radar_detector)
@@ -211,6 +227,25 @@ def samples_from_log(det_log: str | Path, labels_path: str | Path) -> Samples:
     )
 
 
+def _capture_seconds(capture_dir: Path) -> float | None:
+    """The simulated length (s) of a capture (its ground_truth.json ``duration_s``); None when unreadable."""
+    try:
+        return float(json.loads((capture_dir / "ground_truth.json").read_text())["duration_s"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _concat_samples(parts: list[Samples]) -> Samples:
+    """One capture's samples from several box sources (the same embeddings: one detect configuration)."""
+    kinds = {(p.radar_embedding, p.image_embedding, p.radar_dim, p.image_dim) for p in parts}
+    if len(kinds) != 1:
+        raise InputError(f"detection logs of one capture have different embeddings: {sorted(kinds)}")
+    first = parts[0]
+    return first._replace(
+        features=np.concatenate([p.features for p in parts]), label=np.concatenate([p.label for p in parts])
+    )
+
+
 def _auc(score: FloatArray, label: npt.NDArray[np.float32]) -> float:
     pos = score[label > 0.5]
     neg = score[label <= 0.5]
@@ -310,23 +345,36 @@ def train_discriminator(
     work = Path(work_dir)
     work.mkdir(parents=True, exist_ok=True)
     per_seed: list[Samples] = []
-    for seed in config.seeds:
+    for k, seed in enumerate(config.seeds):
         cap = work / f"{config.scenario}-{seed}"
-        if not (cap / "labels.jsonl").is_file():
+        if not (cap / "labels.jsonl").is_file() or _capture_seconds(cap) != config.seconds:
             scenario = ScenarioConfig(scenario=config.scenario, seed=seed, duration_s=config.seconds)
             sim = SimulateConfig(scenario=scenario)
             run_simulate(sim, cap, force=True, quiet=True)
-        log = detections_log(
-            cap,
-            radar_detector=config.radar_detector,
-            radar_features=config.radar_features,
-            camera_embedding=config.camera_embedding,
-            quiet=True,
-        )
-        per_seed.append(samples_from_log(log, cap / "labels.jsonl"))
+        # the validation seed: the last source's pairs only (the detector's boxes, as inference sees them)
+        sources = config.camera_boxes[-1:] if k == len(config.seeds) - 1 else config.camera_boxes
+        parts = [
+            samples_from_log(
+                detections_log(
+                    cap,
+                    radar_detector=config.radar_detector,
+                    radar_features=config.radar_features,
+                    camera_embedding=config.camera_embedding,
+                    camera_detector=None if source == "labels" else source,
+                    quiet=True,
+                ),
+                cap / "labels.jsonl",
+            )
+            for source in sources
+        ]
+        per_seed.append(_concat_samples(parts))
         if not quiet:
             s = per_seed[-1]
-            print(f"train: seed {seed}: {s.label.size} pairs, {int(s.label.sum())} positive", file=sys.stderr)
+            print(
+                f"train: seed {seed} ({' + '.join(sources)} boxes): {s.label.size} pairs, "
+                f"{int(s.label.sum())} positive",
+                file=sys.stderr,
+            )
     kinds = {(s.radar_embedding, s.image_embedding, s.radar_dim, s.image_dim) for s in per_seed}
     if len(kinds) != 1:
         raise InputError(f"training logs have different embeddings: {sorted(kinds)}")

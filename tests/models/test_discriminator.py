@@ -25,7 +25,14 @@ from radlog.models.discriminator import (
     pair_cues,
     pair_features,
 )
-from radlog.models.discriminator_train import TrainConfig, _auc, fit, samples_from_log
+from radlog.models.discriminator_train import (
+    TrainConfig,
+    _auc,
+    _concat_samples,
+    fit,
+    samples_from_log,
+    train_discriminator,
+)
 
 
 def _sides() -> tuple[RadarSide, ImageSide]:
@@ -114,6 +121,48 @@ def test_train_config_radar_detector() -> None:
     TrainConfig(radar_detector="yolo").validate()
     with pytest.raises(ConfigError, match="--radar-detector"):
         TrainConfig(radar_detector="none").validate()
+
+
+def test_train_config_camera_boxes() -> None:
+    assert TrainConfig().camera_boxes == ("labels",)
+    TrainConfig(camera_boxes=("labels", "builtin")).validate()
+    TrainConfig(camera_boxes=("builtin",)).validate()
+    for bad in ((), ("labels", "labels"), ("labels", " ")):
+        with pytest.raises(ConfigError, match="camera boxes"):
+            TrainConfig(camera_boxes=bad).validate()
+
+
+def test_samples_of_several_box_sources_concatenate(tmp_path: Path) -> None:
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+    a = samples_from_log(write_synthetic_log(tmp_path / "a" / "det.mcap", seed=1), tmp_path / "a" / "labels.jsonl")
+    b = samples_from_log(write_synthetic_log(tmp_path / "b" / "det.mcap", seed=2), tmp_path / "b" / "labels.jsonl")
+    both = _concat_samples([a, b])
+    assert both.features.shape == (a.label.size + b.label.size, a.features.shape[1])
+    np.testing.assert_array_equal(both.label, np.concatenate([a.label, b.label]))
+    with pytest.raises(InputError, match="different embeddings"):
+        _concat_samples([a, b._replace(image_embedding="other")])
+
+
+def test_training_takes_the_pairs_of_every_box_source_and_validates_on_the_last(tmp_path: Path) -> None:
+    """Each training capture gives the pairs of every camera-box source; the validation capture those of the last
+    source only (the detector's boxes, as inference sees them).  The captures' detection logs are reused."""
+    config = TrainConfig(seeds=(1000, 1001), seconds=2.0, epochs=3, threads=1, camera_boxes=("labels", "builtin"))
+    counts = {}
+    for seed in config.seeds:
+        cap = tmp_path / f"parking-lot-{seed}"
+        cap.mkdir()
+        for tag in ("det-none-crop-hist-hog-v1", "det-none-crop-hist-hog-v1-builtin"):  # detections_log's names
+            write_synthetic_log(cap / f"{tag}.mcap", seed=seed)
+        (cap / "ground_truth.json").write_text(json.dumps({"duration_s": 2.0}))
+        counts[seed] = samples_from_log(cap / f"{tag}.mcap", cap / "labels.jsonl").label.size
+    report = train_discriminator(config, tmp_path, tmp_path / "disc.pt", quiet=True)
+    assert report.train_samples == 2 * counts[1000]
+    assert report.val_samples == counts[1001]
+    assert report.validation_seed == 1001
+    metrics = json.loads((tmp_path / "disc.metrics.json").read_text())
+    assert metrics["config"]["camera_boxes"] == ["labels", "builtin"]
+    load_discriminator(tmp_path / "disc.pt")
 
 
 def test_radar_detector_recorded_in_weights(tmp_path: Path) -> None:
