@@ -93,9 +93,8 @@ class TrainConfig:
             raise ConfigError("seconds, epochs, batch size and learning rate must be > 0")
         if not self.camera_boxes or len(set(self.camera_boxes)) != len(self.camera_boxes):
             raise ConfigError(f"camera boxes: one or more distinct sources are needed, got {list(self.camera_boxes)}")
-        for source in self.camera_boxes:
-            if source != "labels" and not source.strip():
-                raise ConfigError("camera boxes: an empty source name")
+        if any(not source.strip() for source in self.camera_boxes):
+            raise ConfigError(f"camera boxes: an empty source name in {list(self.camera_boxes)}")
         from radlog.models.discriminator import check_trainable_radar_detector
 
         check_trainable_radar_detector(self.radar_detector)
