@@ -112,3 +112,15 @@ def test_ctrl_c_inside_exec_code_still_exits_130(tmp_path: Path) -> None:
     )
     assert r.returncode == 130, r.stderr
     assert r.stderr.strip().splitlines()[-1] == "radlog: interrupted"
+
+
+@pytest.mark.parametrize("boxes", ["labels,labels", "labels, ", ""])
+def test_bad_camera_boxes_of_the_discriminator_training_are_exit_2_before_any_work(tmp_path: Path, boxes: str) -> None:
+    work = tmp_path / "work"
+    result = _radlog(
+        "train", "discriminator", "--camera-boxes", boxes, "--work", str(work), "--out", str(tmp_path / "d.pt")
+    )
+    assert result.returncode == 2
+    err = result.stderr.decode().strip()
+    assert "camera boxes" in err and len(err.splitlines()) == 1, err
+    assert not work.exists() and not (tmp_path / "d.pt").exists()
