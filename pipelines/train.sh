@@ -23,15 +23,12 @@ nice -n 10 radlog train radar-features --seeds 1000-1023 --eval-seeds 0-3 --cach
   --max-minutes 12 --out "$W/radar_features.pt"
 
 # --- matching: the common-feature discriminator (embeddings radar-3dcnn-v1 + crop-cnn-v1: needs the models above)
-# Detect logs of seeds 1000-1039 (8 s each), twice: camera boxes from the labels and from the built-in detector
-# (the boxes calibrate sees); positives and negatives from the simulator's object ids (training labels only);
-# validation on seed 1039's detector boxes. The radar objects are the YOLO detector's (needs its weights above).
-# `radlog calibrate` runs the radar detector and the detect embeddings this model was trained on. ~25 min for the
-# 80 detect logs on a 2-core CPU, then 4 min of training (one thread).
+# Detect logs of seeds 1000-1005 (8 s each); positives and negatives from the simulator's object ids
+# (training labels only); validation on seed 1005. The radar objects are the YOLO detector's (needs its weights
+# above). `radlog calibrate` runs the radar detector and the detect embeddings this model was trained on.
 DISC_WORK="${DISC_WORK:-${TMPDIR:-/tmp}/radlog-discriminator-train}"
-nice -n 10 radlog train discriminator --seeds 1000-1039 --seconds 8 --epochs 60 --threads 1 \
-  --radar-detector yolo --radar-features auto --camera-embedding crop-cnn-v1 --camera-boxes labels,builtin \
-  --work "$DISC_WORK" --out "$W/discriminator.pt"
+nice -n 10 radlog train discriminator --seeds 1000-1005 --seconds 8 --epochs 60 --threads 2 \
+  --radar-detector yolo --radar-features auto --camera-embedding crop-cnn-v1 --work "$DISC_WORK" --out "$W/discriminator.pt"
 
 # --- the point-pair model (point-model-v1: plain JSON): per class, where the YOLO radar point and the built-in
 # camera detector's box centre lie from the object's 3D centre, and their spreads. Detect logs of parking-lot and

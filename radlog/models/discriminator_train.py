@@ -18,9 +18,12 @@ Recipe (what :func:`train_discriminator` does):
    of the last box source: the detector's, the boxes inference sees); the shipped weights are refit on all
    captures for the epoch count that was best on validation.
 
-Why the detector's boxes too: trained on the labels' boxes alone, the model learns cues (range against box
+Why the detector's boxes too: trained on the labels' boxes alone, the model learns its cues (range against box
 size, the crop's look) from boxes that inference never sees — the built-in detector's box of a close car is
-tens of px short of its silhouette — and refuses many true pairs of close cars and people at inference.
+tens of px short of its silhouette.  With ``labels,builtin`` on 40 parking-lot worlds, the held-out parking-lot
+minutes' recall (object-frames that can yield a correspondence) rose from a mean of 0.90 to 0.93, but on 10
+street minutes precision fell from 0.968 to 0.934 and recall from 0.51 to 0.43: trained on parking lots only, it
+fits their boxes more tightly.  The shipped weights keep ``labels`` (pipelines/train.sh).
 
 The metrics file records the embeddings, the seeds, the validation AUC/accuracy and the command.
 """
