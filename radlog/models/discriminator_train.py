@@ -237,11 +237,18 @@ def _capture_seconds(capture_dir: Path) -> float | None:
         return None
 
 
-def _concat_samples(parts: list[Samples]) -> Samples:
-    """One capture's samples from several box sources (the same embeddings: one detect configuration)."""
+def _one_embedding(parts: list[Samples], what: str) -> tuple[str, str, int, int]:
+    """``(radar_embedding, image_embedding, radar_dim, image_dim)`` shared by ``parts``; :class:`InputError`
+    naming ``what`` when they differ."""
     kinds = {(p.radar_embedding, p.image_embedding, p.radar_dim, p.image_dim) for p in parts}
     if len(kinds) != 1:
-        raise InputError(f"detection logs of one capture have different embeddings: {sorted(kinds)}")
+        raise InputError(f"{what} have different embeddings: {sorted(kinds)}")
+    return kinds.pop()
+
+
+def _concat_samples(parts: list[Samples]) -> Samples:
+    """One capture's samples from several box sources (the same embeddings: one detect configuration)."""
+    _one_embedding(parts, "detection logs of one capture")
     first = parts[0]
     return first._replace(
         features=np.concatenate([p.features for p in parts]), label=np.concatenate([p.label for p in parts])
@@ -377,10 +384,7 @@ def train_discriminator(
                 f"{int(s.label.sum())} positive",
                 file=sys.stderr,
             )
-    kinds = {(s.radar_embedding, s.image_embedding, s.radar_dim, s.image_dim) for s in per_seed}
-    if len(kinds) != 1:
-        raise InputError(f"training logs have different embeddings: {sorted(kinds)}")
-    (radar_emb, image_emb, radar_dim, image_dim) = kinds.pop()
+    radar_emb, image_emb, radar_dim, image_dim = _one_embedding(per_seed, "training logs")
     x_tr = np.concatenate([s.features for s in per_seed[:-1]])
     y_tr = np.concatenate([s.label for s in per_seed[:-1]])
     x_va, y_va = per_seed[-1].features, per_seed[-1].label
