@@ -114,13 +114,23 @@ def test_ctrl_c_inside_exec_code_still_exits_130(tmp_path: Path) -> None:
     assert r.stderr.strip().splitlines()[-1] == "radlog: interrupted"
 
 
-@pytest.mark.parametrize("boxes", ["labels,labels", "labels, ", ""])
-def test_bad_camera_boxes_of_the_discriminator_training_are_exit_2_before_any_work(tmp_path: Path, boxes: str) -> None:
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--camera-boxes", "labels,labels", "camera boxes"),
+        ("--camera-boxes", "labels, ", "camera boxes"),
+        ("--camera-boxes", "", "camera boxes"),
+        ("--scenarios", "parking-lot,parking-lot", "scenarios"),
+        ("--scenarios", "parking-lot,highway", "unknown ['highway']"),
+        ("--scenarios", "", "scenarios"),
+    ],
+)
+def test_bad_options_of_the_discriminator_training_are_exit_2_before_any_work(
+    tmp_path: Path, option: str, value: str, message: str
+) -> None:
     work = tmp_path / "work"
-    result = _radlog(
-        "train", "discriminator", "--camera-boxes", boxes, "--work", str(work), "--out", str(tmp_path / "d.pt")
-    )
+    result = _radlog("train", "discriminator", option, value, "--work", str(work), "--out", str(tmp_path / "d.pt"))
     assert result.returncode == 2
     err = result.stderr.decode().strip()
-    assert "camera boxes" in err and len(err.splitlines()) == 1, err
+    assert message in err and len(err.splitlines()) == 1, err
     assert not work.exists() and not (tmp_path / "d.pt").exists()

@@ -16,7 +16,13 @@ def discriminator(
     seeds: Annotated[
         str, typer.Option("--seeds", help="Training seeds, e.g. 1000-1005 (disjoint from evaluation seeds 0-99).")
     ] = "1000-1005",
-    seconds: Annotated[float, typer.Option("--seconds", help="Simulated seconds per seed.")] = 8.0,
+    scenarios: Annotated[
+        str,
+        typer.Option(
+            "--scenarios", help="Comma-separated simulated scenarios; every seed in each, the last seed validates."
+        ),
+    ] = "parking-lot",
+    seconds: Annotated[float, typer.Option("--seconds", help="Simulated seconds per seed and scenario.")] = 8.0,
     work: Annotated[
         str, typer.Option("--work", help="Folder for the simulated captures and their detection logs (reused).")
     ] = "radlog-train-discriminator",
@@ -51,7 +57,7 @@ def discriminator(
         ),
     ] = "labels",
 ) -> None:
-    """Train the common-feature discriminator on simulated parking-lot captures (labels give the pairs).
+    """Train the common-feature discriminator on simulated captures (labels give the pairs).
 
     Camera boxes for training come from the simulator's labels and/or a camera detector (--camera-boxes); radar
     detections from the detect stage (--radar-detector).
@@ -62,6 +68,7 @@ def discriminator(
 
     cfg = TrainConfig(
         seeds=parse_seeds(seeds),
+        scenarios=tuple(part.strip() for part in scenarios.split(",")),
         seconds=seconds,
         epochs=epochs,
         threads=threads,

@@ -2,8 +2,8 @@
 
 Recipe (what :func:`train_discriminator` does):
 
-1. Simulate ``parking-lot`` captures for the training seeds (default 1000–1005; evaluation uses seeds 0–99,
-   see ``pipelines/bench_calib.py``), ``seconds`` each.
+1. Simulate captures for the training seeds (default 1000–1005; evaluation uses seeds 0–99, see
+   ``pipelines/bench_calib.py``) in each scenario (default ``parking-lot``), ``seconds`` each.
 2. Run ingest → rad → detect on each, once per source of camera boxes (``camera_boxes``).  Radar: the
    configured detector, CFAR by default.  Camera: ``labels``, boxes made from the simulator's labels (the
    renderer's tight silhouette boxes of objects at least 30 % visible, imported with ``--camera-detector
@@ -14,9 +14,9 @@ Recipe (what :func:`train_discriminator` does):
    the same trackers and the same :func:`~radlog.models.discriminator.pair_features` as at inference; every
    (detection, box) pair of every paired frame is a sample, positive when the labels give both the same
    object id (a detector's box is that object's when it overlaps its labelled box by IoU ≥ 0.5).
-4. Train the MLP (Adam, class-balanced BCE) on all captures but the last, validate on the last (on the pairs
-   of the last box source: the detector's, the boxes inference sees); the shipped weights are refit on all
-   captures for the epoch count that was best on validation.
+4. Train the MLP (Adam, class-balanced BCE) on all captures but the last seed's, validate on the last seed's
+   capture of each scenario (on the pairs of the last box source: the detector's, the boxes inference sees); the
+   shipped weights are refit on all captures for the epoch count that was best on validation.
 
 Why the detector's boxes too: trained on the labels' boxes alone, the model learns its cues (range against box
 size, the crop's look) from boxes that inference never sees — the built-in detector's box of a close car is
@@ -58,8 +58,9 @@ class TrainConfig:
     """Simulation seeds of the training captures (keep them disjoint from evaluation seeds 0–99)."""
     seconds: float = 8.0
     """Length of each training capture (s)."""
-    scenario: str = "parking-lot"
-    """Simulated scenario."""
+    scenarios: tuple[str, ...] = ("parking-lot",)
+    """Simulated scenarios; every seed is simulated in each (``radlog train point-model``'s convention), and the
+    last seed of each validates."""
     hidden: tuple[int, ...] = (64, 32)
     """Hidden layer widths of the MLP."""
     epochs: int = 60
@@ -90,6 +91,13 @@ class TrainConfig:
         """Raise :class:`ConfigError` for an impossible option."""
         if len(self.seeds) < 2:
             raise ConfigError("training needs at least 2 seeds (the last one validates)")
+        from radlog.sim.scenarios import SCENARIOS
+
+        if not self.scenarios or len(set(self.scenarios)) != len(self.scenarios):
+            raise ConfigError(f"scenarios: one or more distinct scenarios are needed, got {list(self.scenarios)}")
+        unknown = [s for s in self.scenarios if s not in SCENARIOS]
+        if unknown:
+            raise ConfigError(f"scenarios: unknown {unknown} (known: {', '.join(SCENARIOS)})")
         if set(self.seeds) & set(range(100)):
             raise ConfigError("training seeds must be disjoint from the evaluation seeds 0-99")
         if self.seconds <= 0 or self.epochs < 1 or self.batch_size < 1 or self.learning_rate <= 0:
@@ -327,7 +335,9 @@ class TrainReport:
     val_accuracy_at_0_5: float
     best_epoch: int
     seeds: list[int]
+    scenarios: list[str]
     validation_seed: int
+    """The last seed: its capture in each scenario validates."""
     elapsed_s: float
     config: dict[str, Any] = field(default_factory=dict)
     command: str = ""
@@ -353,41 +363,44 @@ def train_discriminator(
     t0 = time.monotonic()
     work = Path(work_dir)
     work.mkdir(parents=True, exist_ok=True)
-    per_seed: list[Samples] = []
-    for k, seed in enumerate(config.seeds):
-        cap = work / f"{config.scenario}-{seed}"
-        if not (cap / "labels.jsonl").is_file() or _capture_seconds(cap) != config.seconds:
-            scenario = ScenarioConfig(scenario=config.scenario, seed=seed, duration_s=config.seconds)
-            sim = SimulateConfig(scenario=scenario)
-            run_simulate(sim, cap, force=True, quiet=True)
-        # the validation seed: the last source's pairs only (the detector's boxes, as inference sees them)
-        sources = config.camera_boxes[-1:] if k == len(config.seeds) - 1 else config.camera_boxes
-        parts = [
-            samples_from_log(
-                detections_log(
-                    cap,
-                    radar_detector=config.radar_detector,
-                    radar_features=config.radar_features,
-                    camera_embedding=config.camera_embedding,
-                    camera_detector=None if source == "labels" else source,
-                    quiet=True,
-                ),
-                cap / "labels.jsonl",
-            )
-            for source in sources
-        ]
-        per_seed.append(_concat_samples(parts))
-        if not quiet:
-            s = per_seed[-1]
-            print(
-                f"train: seed {seed} ({' + '.join(sources)} boxes): {s.label.size} pairs, "
-                f"{int(s.label.sum())} positive",
-                file=sys.stderr,
-            )
-    radar_emb, image_emb, radar_dim, image_dim = _one_embedding(per_seed, "training logs")
-    x_tr = np.concatenate([s.features for s in per_seed[:-1]])
-    y_tr = np.concatenate([s.label for s in per_seed[:-1]])
-    x_va, y_va = per_seed[-1].features, per_seed[-1].label
+    training: list[Samples] = []
+    validation: list[Samples] = []
+    for scenario_name in config.scenarios:
+        for k, seed in enumerate(config.seeds):
+            cap = work / f"{scenario_name}-{seed}"
+            if not (cap / "labels.jsonl").is_file() or _capture_seconds(cap) != config.seconds:
+                scenario = ScenarioConfig(scenario=scenario_name, seed=seed, duration_s=config.seconds)
+                run_simulate(SimulateConfig(scenario=scenario), cap, force=True, quiet=True)
+            # the validation seed: the last source's pairs only (the detector's boxes, as inference sees them)
+            validates = k == len(config.seeds) - 1
+            sources = config.camera_boxes[-1:] if validates else config.camera_boxes
+            parts = [
+                samples_from_log(
+                    detections_log(
+                        cap,
+                        radar_detector=config.radar_detector,
+                        radar_features=config.radar_features,
+                        camera_embedding=config.camera_embedding,
+                        camera_detector=None if source == "labels" else source,
+                        quiet=True,
+                    ),
+                    cap / "labels.jsonl",
+                )
+                for source in sources
+            ]
+            s = _concat_samples(parts)
+            (validation if validates else training).append(s)
+            if not quiet:
+                print(
+                    f"train: {scenario_name} seed {seed} ({' + '.join(sources)} boxes): {s.label.size} pairs, "
+                    f"{int(s.label.sum())} positive{' (validation)' if validates else ''}",
+                    file=sys.stderr,
+                )
+    radar_emb, image_emb, radar_dim, image_dim = _one_embedding(training + validation, "training logs")
+    x_tr = np.concatenate([s.features for s in training])
+    y_tr = np.concatenate([s.label for s in training])
+    x_va = np.concatenate([s.features for s in validation])
+    y_va = np.concatenate([s.label for s in validation])
     _, aucs = fit(x_tr, y_tr, config, epochs=config.epochs, x_val=x_va, y_val=y_va)
     best = int(np.nanargmax(np.asarray(aucs))) + 1 if aucs else config.epochs
     # validation figures of the model trained without the validation seed, at the best epoch
@@ -422,6 +435,7 @@ def train_discriminator(
         best_epoch=best,
         seeds=list(config.seeds),
         validation_seed=int(config.seeds[-1]),
+        scenarios=list(config.scenarios),
         elapsed_s=round(time.monotonic() - t0, 1),
         config=asdict(config),
         command=command,

@@ -132,6 +132,14 @@ def test_train_config_camera_boxes() -> None:
             TrainConfig(camera_boxes=bad).validate()
 
 
+def test_train_config_scenarios() -> None:
+    assert TrainConfig().scenarios == ("parking-lot",)
+    TrainConfig(scenarios=("parking-lot", "street")).validate()
+    for bad, message in (((), "one or more"), (("street", "street"), "distinct"), (("parking", ""), "unknown")):
+        with pytest.raises(ConfigError, match=message):
+            TrainConfig(scenarios=bad).validate()
+
+
 def test_samples_of_several_box_sources_concatenate(tmp_path: Path) -> None:
     for name in ("a", "b"):
         (tmp_path / name).mkdir()
@@ -148,21 +156,46 @@ def test_training_takes_the_pairs_of_every_box_source_and_validates_on_the_last(
     """Each training capture gives the pairs of every camera-box source; the validation capture those of the last
     source only (the detector's boxes, as inference sees them).  The captures' detection logs are reused."""
     config = TrainConfig(seeds=(1000, 1001), seconds=2.0, epochs=3, threads=1, camera_boxes=("labels", "builtin"))
-    counts = {}
-    for seed in config.seeds:
-        cap = tmp_path / f"parking-lot-{seed}"
-        cap.mkdir()
-        for tag in ("det-none-crop-hist-hog-v1", "det-none-crop-hist-hog-v1-builtin"):  # detections_log's names
-            write_synthetic_log(cap / f"{tag}.mcap", seed=seed)
-        (cap / "ground_truth.json").write_text(json.dumps({"duration_s": 2.0}))
-        counts[seed] = samples_from_log(cap / f"{tag}.mcap", cap / "labels.jsonl").label.size
+    counts = _synthetic_captures(tmp_path, config, {"parking-lot": 0})
     report = train_discriminator(config, tmp_path, tmp_path / "disc.pt", quiet=True)
-    assert report.train_samples == 2 * counts[1000]
-    assert report.val_samples == counts[1001]
+    assert report.train_samples == 2 * counts["parking-lot", 1000]
+    assert report.val_samples == counts["parking-lot", 1001]
     assert report.validation_seed == 1001
+    assert report.scenarios == ["parking-lot"]
     metrics = json.loads((tmp_path / "disc.metrics.json").read_text())
     assert metrics["config"]["camera_boxes"] == ["labels", "builtin"]
     load_discriminator(tmp_path / "disc.pt")
+
+
+def test_training_over_several_scenarios_validates_on_the_last_seed_of_each(tmp_path: Path) -> None:
+    """Every seed is a capture in each scenario; the last seed's capture of every scenario validates."""
+    config = TrainConfig(
+        seeds=(1000, 1001, 1002), seconds=2.0, epochs=3, threads=1, scenarios=("parking-lot", "street")
+    )
+    counts = _synthetic_captures(tmp_path, config, {"parking-lot": 0, "street": 10})
+    report = train_discriminator(config, tmp_path, tmp_path / "disc.pt", quiet=True)
+    assert report.train_samples == sum(counts[sc, seed] for sc in config.scenarios for seed in (1000, 1001))
+    assert report.val_samples == counts["parking-lot", 1002] + counts["street", 1002]
+    assert report.scenarios == ["parking-lot", "street"]
+    metrics = json.loads((tmp_path / "disc.metrics.json").read_text())
+    assert metrics["config"]["scenarios"] == ["parking-lot", "street"]
+
+
+def _synthetic_captures(tmp_path: Path, config: TrainConfig, seed_offset: dict[str, int]) -> dict[tuple[str, int], int]:
+    """Capture folders ``SCENARIO-SEED`` holding synthetic detection logs under every box source's file name
+    (detections_log's names) and a ground truth of the configured length; -> pairs per (scenario, seed)."""
+    tags = {"labels": "det-none-crop-hist-hog-v1", "builtin": "det-none-crop-hist-hog-v1-builtin"}
+    counts = {}
+    for scenario in config.scenarios:
+        for seed in config.seeds:
+            cap = tmp_path / f"{scenario}-{seed}"
+            cap.mkdir()
+            for source in config.camera_boxes:
+                write_synthetic_log(cap / f"{tags[source]}.mcap", seed=seed + seed_offset[scenario])
+            (cap / "ground_truth.json").write_text(json.dumps({"duration_s": config.seconds}))
+            log = cap / f"{tags[config.camera_boxes[-1]]}.mcap"
+            counts[scenario, seed] = samples_from_log(log, cap / "labels.jsonl").label.size
+    return counts
 
 
 def test_radar_detector_recorded_in_weights(tmp_path: Path) -> None:
