@@ -255,15 +255,18 @@ class CameraProcess:
         self._proc = proc
         self._stdin = proc.stdin
         self._conn = Connection(read_fd, writable=False)
+        self._closed = False
 
     def start(self, ingest: IngestConfig, detect: DetectStageConfig, source: str) -> None:
         """Send the child its work (once): the capture to read and the camera half of ``detect`` to run.
 
         Raises:
-            CalibrationError: the child was started already.
+            CalibrationError: the child was started already, or closed.
         """
         from radlog.stages.camera_process import config_json
 
+        if self._closed:
+            raise CalibrationError("calibrate's camera process was closed")
         if self._stdin.closed:
             raise CalibrationError("calibrate's camera process was started already")
         try:
@@ -305,6 +308,7 @@ class CameraProcess:
         """End the child (at once if it is still running) and the pipes; a second call does nothing more."""
         import subprocess
 
+        self._closed = True
         try:
             self._stdin.close()  # not started: the child reads no configs and ends by itself
         except OSError:  # it has gone

@@ -189,8 +189,13 @@ def test_a_camera_process_made_ahead_is_closed_when_the_run_does_not_want_it(tmp
     child = CameraProcess()
     child.close()  # never started: it ends, reading no configs
     assert child._proc.poll() is not None
-    with pytest.raises(CalibrationError, match="started already"):
+    with pytest.raises(CalibrationError, match="was closed"):
         child.start(IngestConfig(capture_dir=str(tmp_path)), DetectStageConfig(), "src")
+    child = CameraProcess()
+    child.start(IngestConfig(capture_dir=str(tmp_path / "nope")), DetectStageConfig(), "src")
+    with pytest.raises(CalibrationError, match="started already"):
+        child.start(IngestConfig(capture_dir=str(tmp_path / "nope")), DetectStageConfig(), "src")
+    child.close()
     assert _camera_children() == []
 
 
