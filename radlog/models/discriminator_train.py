@@ -282,8 +282,17 @@ def fit(
     epochs: int,
     x_val: FloatArray | None = None,
     y_val: npt.NDArray[np.float32] | None = None,
+    keep_best: bool = False,
+    progress: str = "",
 ) -> tuple[Any, list[float]]:
-    """Train a :class:`~radlog.models.discriminator.DiscriminatorNet`; returns it and the per-epoch val AUC."""
+    """Train a :class:`~radlog.models.discriminator.DiscriminatorNet`; returns it and the per-epoch val AUC.
+
+    ``keep_best``: return the net as it was after the first epoch of the highest validation AUC (the net
+    ``fit(..., epochs=that epoch)`` returns: the same seed, the same minibatches), not after the last epoch.
+    ``progress``: a label; when given, one line per epoch on stderr (the epoch, its validation AUC, the time).
+    """
+    import copy
+
     import torch
 
     from radlog.models.discriminator import DiscriminatorNet
@@ -302,7 +311,9 @@ def fit(
     opt = torch.optim.Adam(net.parameters(), lr=config.learning_rate, weight_decay=config.weight_decay)
     gen = torch.Generator().manual_seed(config.torch_seed)
     aucs: list[float] = []
-    for _ in range(epochs):
+    best_auc, best_state = -math.inf, None
+    t0 = time.monotonic()
+    for epoch in range(1, epochs + 1):
         net.train()
         perm = torch.randperm(xt.shape[0], generator=gen)
         for i in range(0, xt.shape[0], config.batch_size):
@@ -311,11 +322,20 @@ def fit(
             loss = loss_fn(net(xt[idx]), yt[idx])
             loss.backward()
             opt.step()
+        note = ""
         if x_val is not None and y_val is not None:
             net.eval()
             with torch.no_grad():
                 s = torch.sigmoid(net(torch.from_numpy(x_val.astype(np.float32)))).numpy()
             aucs.append(_auc(s.astype(np.float64), y_val))
+            if keep_best and aucs[-1] > best_auc:  # the first epoch of the highest AUC (NaN never is)
+                best_auc, best_state = aucs[-1], copy.deepcopy(net.state_dict())
+            note = f", validation AUC {aucs[-1]:.4f}"
+        if progress:
+            per_epoch = (time.monotonic() - t0) / epoch
+            print(f"train: {progress}: epoch {epoch}/{epochs}{note}, {per_epoch:.1f} s/epoch", file=sys.stderr)
+    if best_state is not None:
+        net.load_state_dict(best_state)
     return net.eval(), aucs
 
 
@@ -401,16 +421,19 @@ def train_discriminator(
     y_tr = np.concatenate([s.label for s in training])
     x_va = np.concatenate([s.features for s in validation])
     y_va = np.concatenate([s.label for s in validation])
-    _, aucs = fit(x_tr, y_tr, config, epochs=config.epochs, x_val=x_va, y_val=y_va)
-    best = int(np.nanargmax(np.asarray(aucs))) + 1 if aucs else config.epochs
-    # validation figures of the model trained without the validation seed, at the best epoch
-    net_val, aucs_best = fit(x_tr, y_tr, config, epochs=best, x_val=x_va, y_val=y_va)
+    # the model trained without the validation captures, as it was at its best validation epoch
+    label = "" if quiet else "without the validation captures"
+    net_val, aucs = fit(
+        x_tr, y_tr, config, epochs=config.epochs, x_val=x_va, y_val=y_va, keep_best=True, progress=label
+    )
+    finite = [a for a in aucs if not math.isnan(a)]
+    best = aucs.index(max(finite)) + 1 if finite else config.epochs
     with torch.no_grad():
         p_val = torch.sigmoid(net_val(torch.from_numpy(x_va.astype(np.float32)))).numpy()
     acc = float(np.mean((p_val >= 0.5) == (y_va > 0.5)))
     x_all = np.concatenate([x_tr, x_va])
     y_all = np.concatenate([y_tr, y_va])
-    net, _ = fit(x_all, y_all, config, epochs=best)
+    net, _ = fit(x_all, y_all, config, epochs=best, progress="" if quiet else "refit on every capture")
     meta = {
         "radar_detector": config.radar_detector,
         "radar_embedding": radar_emb,
@@ -430,7 +453,7 @@ def train_discriminator(
         train_positives=int(y_tr.sum()),
         val_samples=int(y_va.size),
         val_positives=int(y_va.sum()),
-        val_auc=float(aucs_best[-1]) if aucs_best else math.nan,
+        val_auc=float(aucs[best - 1]) if finite else math.nan,
         val_accuracy_at_0_5=acc,
         best_epoch=best,
         seeds=list(config.seeds),

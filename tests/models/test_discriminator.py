@@ -93,6 +93,30 @@ def test_trained_model_separates_held_out_pairs(trained: tuple[Discriminator, Pa
     np.testing.assert_allclose(loaded.probability(s.features[:50]), p[:50], atol=1e-6)
 
 
+def test_fit_keeps_the_net_of_its_best_validation_epoch(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """``keep_best`` returns the net a fit stopped at the best validation epoch returns (same seed, same batches),
+    so the training recipe need not train it twice; ``progress`` prints one line per epoch."""
+    import torch
+
+    torch.set_num_threads(1)
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+    train = samples_from_log(write_synthetic_log(tmp_path / "a" / "det.mcap", seed=1), tmp_path / "a" / "labels.jsonl")
+    val = samples_from_log(write_synthetic_log(tmp_path / "b" / "det.mcap", seed=2), tmp_path / "b" / "labels.jsonl")
+    cfg = TrainConfig(seeds=(1000, 1001), batch_size=16, learning_rate=0.05)  # high: the AUC peaks early
+    kept, aucs = fit(train.features, train.label, cfg, epochs=8, x_val=val.features, y_val=val.label,
+                     keep_best=True, progress="test")  # fmt: skip
+    assert capsys.readouterr().err.count("train: test: epoch ") == 8
+    best = int(np.argmax(aucs)) + 1
+    last, _ = fit(train.features, train.label, cfg, epochs=8)
+    stopped, aucs_stopped = fit(train.features, train.label, cfg, epochs=best, x_val=val.features, y_val=val.label)
+    assert aucs_stopped == aucs[:best]
+    for name, value in stopped.state_dict().items():
+        assert torch.equal(kept.state_dict()[name], value), name
+    assert best < 8
+    assert any(not torch.equal(last.state_dict()[n], v) for n, v in kept.state_dict().items())
+
+
 def test_model_refuses_other_embeddings(trained: tuple[Discriminator, Path]) -> None:
     model, _ = trained
     model.check("test-radar", 3, "test-image", 2, "x")
