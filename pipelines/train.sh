@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# Rebuild every shipped model of radlog from simulated data (each <= 30 min on an idle 2-core CPU).
+# Rebuild every shipped model of radlog from simulated data (each <= 30 min on an idle 2-core CPU, the
+# discriminator about an hour).
 # Seeds: training worlds 1000-1999, evaluation worlds 0-99 (disjoint). Each section appends its own models.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -23,20 +24,27 @@ nice -n 10 radlog train radar-features --seeds 1000-1023 --eval-seeds 0-3 --cach
   --max-minutes 12 --out "$W/radar_features.pt"
 
 # --- matching: the common-feature discriminator (embeddings radar-3dcnn-v1 + crop-cnn-v1: needs the models above)
-# Detect logs of seeds 1000-1005 (8 s each); positives and negatives from the simulator's object ids
-# (training labels only); validation on seed 1005. The radar objects are the YOLO detector's (needs its weights
-# above). `radlog calibrate` runs the radar detector and the detect embeddings this model was trained on.
+# Detect logs of parking-lot and street seeds 1000-1039 (8 s each, 80 worlds); the pairs of both kinds of camera
+# box, the simulator's silhouettes and the built-in detector's (what calibrate pairs); positives and negatives from
+# the simulator's object ids (training labels only); validation on seed 1039 of each scenario, with the detector's
+# boxes. The radar objects are the YOLO detector's (needs its weights above). `radlog calibrate` runs the radar
+# detector and the detect embeddings this model was trained on. About an hour from nothing on a busy 2-core CPU:
+# the 80 simulations, 160 detect logs, then 2.6 M pairs at ~20 s per epoch (30 min measured with the parking-lot
+# detect logs at hand; the best validation epoch was the 4th).
 DISC_WORK="${DISC_WORK:-${TMPDIR:-/tmp}/radlog-discriminator-train}"
-nice -n 10 radlog train discriminator --seeds 1000-1005 --seconds 8 --epochs 60 --threads 2 \
-  --radar-detector yolo --radar-features auto --camera-embedding crop-cnn-v1 --work "$DISC_WORK" --out "$W/discriminator.pt"
+nice -n 10 radlog train discriminator --seeds 1000-1039 --scenarios parking-lot,street --seconds 8 --epochs 60 \
+  --threads 2 --radar-detector yolo --radar-features auto --camera-embedding crop-cnn-v1 --camera-boxes labels,builtin \
+  --work "$DISC_WORK" --out "$W/discriminator.pt"
 
 # --- the point-pair model (point-model-v1: plain JSON): per class, where the YOLO radar point and the built-in
 # camera detector's box centre lie from the object's 3D centre, and their spreads. Detect logs of parking-lot and
-# street seeds 1000-1005 (8 s each; the parking-lot captures are shared with the discriminator's work folder).
+# street seeds 1000-1005 (8 s each; the captures are shared with the discriminator's work folder).
 PM_WORK="${PM_WORK:-${TMPDIR:-/tmp}/radlog-point-model-train}"
 mkdir -p "$PM_WORK"
 for s in 1000 1001 1002 1003 1004 1005; do
-  [ -e "$PM_WORK/parking-lot-$s" ] || ln -s "$(cd "$DISC_WORK" && pwd)/parking-lot-$s" "$PM_WORK/parking-lot-$s"
+  for sc in parking-lot street; do
+    [ -e "$PM_WORK/$sc-$s" ] || ln -s "$(cd "$DISC_WORK" && pwd)/$sc-$s" "$PM_WORK/$sc-$s"
+  done
 done
 nice -n 10 radlog train point-model --seeds 1000-1005 --scenarios parking-lot,street --seconds 8 \
   --radar-detector yolo --work "$PM_WORK" --out "$W/point_model.json"

@@ -28,7 +28,9 @@ def default_signals() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-SIM_ARGS = ["--scenario", "parking-lot", "--seed", "8", "--seconds", "1", "--width", "320", "--height", "180"]
+#: The tiny capture: 1 s at 640 x 360 (the discriminator is trained on the built-in detector's boxes and crops of
+#: 1280 x 720 images; at 320 x 180 a person's crop is a dozen px tall and few pairs pass).
+SIM_ARGS = ["--scenario", "parking-lot", "--seed", "8", "--seconds", "1", "--width", "640", "--height", "360"]
 #: Solve settings that reach a result on the tiny capture's few dozen pairs.
 SOLVE_ARGS = ["--sampling", "all", "--min-points", "4"]
 SOURCE_DATE_EPOCH = "1750000000"
