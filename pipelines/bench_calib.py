@@ -148,9 +148,10 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         dets = cap.parent / f"{cap.name}.dets.csv"
         import_csv_from_labels(cap / "labels.jsonl", dets)
         camera = f"import:{dets}"
-    out_json, out_log = cap.parent / f"{cap.name}.extrinsic.json", cap.parent / f"{cap.name}.calib.mcap"
+    name = cap.name if args.frame_stride == 1 else f"{cap.name}.stride{args.frame_stride}"
+    out_json, out_log = cap.parent / f"{name}.extrinsic.json", cap.parent / f"{name}.calib.mcap"
     cfg = CalibrateConfig(
-        ingest=IngestConfig(capture_dir=str(cap)),
+        ingest=IngestConfig(capture_dir=str(cap), frame_stride=args.frame_stride),
         detect=detect_config_for(camera, load_discriminator(None)),
         match=MatchStageConfig(point_model=args.point_model),
         solve=SolveStageConfig(solver=SolverConfig(sampling=args.sampling), pair_sigmas=not args.no_pair_sigmas),
@@ -217,6 +218,7 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         "point_model": args.point_model or "shipped",
         "pair_sigmas": not args.no_pair_sigmas,
         "threads": args.threads,
+        "frame_stride": args.frame_stride,
         "rotation_error_deg": rot,
         "translation_error_cm": 100 * translation_error_m(t, t_gt),
         "match_precision": s.precision if s else None,
@@ -251,6 +253,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--point-model", default=None, help="point-model JSON (default: shipped; 'prior')")
     parser.add_argument("--no-pair-sigmas", action="store_true", help="solve with the global noise model only")
     parser.add_argument("--threads", type=int, default=2, choices=[1, 2], help="calibrate's pipeline threads")
+    parser.add_argument("--frame-stride", type=int, default=1, help="calibrate --frame-stride (every Nth frame)")
     parser.add_argument("--opencv-thresholds", type=float, nargs="+", default=[8.0, 20.0])
     parser.add_argument("--json", default=None, help="write the results here")
     args = parser.parse_args(argv)

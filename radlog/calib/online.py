@@ -55,11 +55,14 @@ is shared by all its pairs and persists over blocks.  What keeps the test honest
 * the running reference's base is solved with a relaxed collinearity limit (``base_collinearity_ratio``): on a
   street every object sits on one image row, the solver refuses the pose, and the test would never start.
 
-What the test reaches on the real chain (``pipelines/bench_online.py``, its docstring has the commands): no
-false alarm in 10 stable street minutes, against the running reference or a nominal; a planted jump of 1° is
-found within 10 s in about one trial in six, 2° in about one in three, 0.5° hardly ever.  A 0.5° jump is below
-what 10 s of these pairs hold: a 2.5 s block's rotation scatters by 0.3–0.5° about the truth (box centre ≠
-scattering centre, radar elevation noise), and consecutive blocks are correlated.
+What the test reaches on the real chain (``pipelines/bench_online.py``, its docstring has the commands), with the
+shipped discriminator: no false alarm in 10 stable street minutes (577.5 s tested against the running reference,
+580 s against a nominal); jumps planted into those pairs are found within 10 s in 30 of 106 trials at 0.5°, and
+in all 106 at 1° and at 2°.  In the parking-lot decalibration captures (seeds 3001–3004) a 0.5° jump is not
+found at all.  A 0.5° jump is at the edge of what 10 s of these pairs hold: a 2.5 s block's rotation scatters by
+0.3–0.5° about the truth (box centre ≠ scattering centre, radar elevation noise), consecutive blocks are
+correlated, and a parking-lot minute's 2–3 objects make that scatter theirs (the scale ĉ settles at 4–15 there,
+at 1.3 on the street).
 
 Reference ``running``: the coordinate-wise median of the first ``reference_blocks`` blocks and then of the
 in-control blocks since the last alarm — robust to a wild block that claims a

@@ -67,6 +67,16 @@ CompressionOpt = Annotated[
 ]
 """``--compression``: the output's MCAP chunk compression (default ``"zstd"``)."""
 
+FrameStrideOpt = Annotated[
+    int,
+    typer.Option(
+        "--frame-stride",
+        help="Keep every Nth radar frame and the camera frame nearest each (1/N of the work; 1: every frame).",
+        metavar="N",
+    ),
+]
+"""``--frame-stride``: :attr:`radlog.stages.ingest.IngestConfig.frame_stride` (default 1)."""
+
 DiscriminatorWeightsOpt = Annotated[
     Optional[str],  # noqa: UP045
     typer.Option("--weights", help="Discriminator weights (.pt); default: the shipped ones.", metavar="PT"),

@@ -6,7 +6,13 @@ from typing import Annotated, Optional
 
 import typer
 
-from radlog.commands._options import DiscriminatorWeightsOpt, OcclusionOverlapOpt, PointModelOpt, QuietOpt
+from radlog.commands._options import (
+    DiscriminatorWeightsOpt,
+    FrameStrideOpt,
+    OcclusionOverlapOpt,
+    PointModelOpt,
+    QuietOpt,
+)
 
 
 def calibrate(
@@ -51,6 +57,7 @@ def calibrate(
         bool, typer.Option("--estimate-time-offset", help="Estimate the radar-camera time offset too.")
     ] = False,
     weights: DiscriminatorWeightsOpt = None,
+    frame_stride: FrameStrideOpt = 1,
     threads: Annotated[
         int,
         typer.Option(
@@ -123,7 +130,7 @@ def calibrate(
                 ),
             )
         cfg = CalibrateConfig(
-            ingest=IngestConfig(capture_dir=capture_dir),
+            ingest=IngestConfig(capture_dir=capture_dir, frame_stride=frame_stride),
             detect=detect_config_for(
                 camera_detector,
                 load_discriminator(weights),

@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from radlog.commands._options import CompressionOpt, OutputOpt, QuietOpt
+from radlog.commands._options import CompressionOpt, FrameStrideOpt, OutputOpt, QuietOpt
 from radlog.errors import OutputError
 
 
@@ -46,6 +46,7 @@ def ingest(
         typer.Option("--camera-start-time", help="Time of the first video frame, for a video without timestamps."),
     ] = None,
     compression: CompressionOpt = "zstd",
+    frame_stride: FrameStrideOpt = 1,
     frame_period: Annotated[
         float,
         typer.Option(
@@ -91,6 +92,7 @@ def ingest(
             parse_time_ns(camera_start_time, "--camera-start-time") if camera_start_time is not None else None
         ),
         compression=compression,
+        frame_stride=frame_stride,
     )
     summary = run_ingest(cfg, output, force=force, quiet=quiet or None)
     if not quiet:

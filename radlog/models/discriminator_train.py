@@ -18,12 +18,16 @@ Recipe (what :func:`train_discriminator` does):
    capture of each scenario (on the pairs of the last box source: the detector's, the boxes inference sees); the
    shipped weights are refit on all captures for the epoch count that was best on validation.
 
-Why the detector's boxes too: trained on the labels' boxes alone, the model learns its cues (range against box
-size, the crop's look) from boxes that inference never sees — the built-in detector's box of a close car is
-tens of px short of its silhouette.  With ``labels,builtin`` on 40 parking-lot worlds, the held-out parking-lot
-minutes' recall (object-frames that can yield a correspondence) rose from a mean of 0.90 to 0.93, but on 10
-street minutes precision fell from 0.968 to 0.934 and recall from 0.51 to 0.43: trained on parking lots only, it
-fits their boxes more tightly.  The shipped weights keep ``labels`` (pipelines/train.sh).
+Why the detector's boxes too, and street worlds: trained on the labels' boxes alone, the model learns its cues
+(range against box size, the crop's look) from boxes that inference never sees — the built-in detector's box of
+a close car is tens of px short of its silhouette.  Trained on ``labels,builtin`` of 40 parking-lot worlds alone,
+it recalled more of the held-out parking-lot minutes (the object-frames that can yield a correspondence: a mean of
+0.90 → 0.93) but less of 10 street minutes (precision 0.968 → 0.934, recall 0.51 → 0.43): it fitted the parking
+lot's boxes.  The shipped weights learn from both scenarios (seeds 1000–1039 of each, ``pipelines/train.sh``):
+parking-lot recall 0.90 → 0.94 with the calibration errors unchanged within their seed-to-seed scatter, street
+precision 0.968 → 0.981 and recall 0.51 → 0.74.  Trained on 1280 × 720 images, the model pairs few objects in
+images as small as 320 × 180 (person crops a dozen px tall): 6 pairs, none right, in a 1 s capture where the
+model trained on label boxes found 35; at 640 × 360, 44 against 45.
 
 The metrics file records the embeddings, the seeds, the validation AUC/accuracy and the command.
 """

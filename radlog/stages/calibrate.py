@@ -73,6 +73,7 @@ class CalibrateConfig:
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` for an impossible option."""
+        self.ingest.validate()
         self.rad.validate()
         self.detect.validate()
         if self.detect.camera_detector == "none":
@@ -115,11 +116,12 @@ def capture_messages(
     from radlog.radar.adc_message import config_to_proto, encode_adc_frame
     from radlog.radar.dca1000 import DCA1000Reader, find_capture_files, read_capture_start_time
     from radlog.radar.formats import find_radar_config, load_radar_config
-    from radlog.stages.ingest import frame_time_ns, load_nominal_extrinsic
+    from radlog.stages.ingest import frame_time_ns, load_nominal_extrinsic, radar_slots
 
     cap = Path(config.capture_dir)
     if not cap.is_dir():
         raise InputError(f"{cap}: capture directory does not exist or is not a directory")
+    config.validate()
     cfg_path = Path(config.radar_config) if config.radar_config else find_radar_config(cap)
     if cfg_path is None or not any(cap.glob("*.bin")):
         raise InputError(f"{cap}: calibrate needs a DCA1000 capture (adc_data_Raw_0.bin) and its radar config")
@@ -136,14 +138,22 @@ def capture_messages(
     def radar() -> Iterator[tuple[int, int, int, MemMessage]]:
         msg = config_to_proto(radar_cfg, start_ns, source=cfg_path.name, source_format=source_format)
         yield start_ns, 0, 0, MemMessage(Topic.RADAR_CONFIG, start_ns, msg)
-        for k, frame in enumerate(reader.frames()):
+        k = 0
+        for frame in reader.frames():
+            if frame.frame_index % config.frame_stride:
+                continue
             t = frame_time_ns(start_ns, frame.frame_index, radar_cfg.frame_period_s)
             adc = encode_adc_frame(frame.iq, t, frame.frame_index, stream_offset=frame.stream_offset)
-            yield t, 2, k + 1, MemMessage(Topic.RADAR_ADC, t, adc)
+            k += 1
+            yield t, 2, k, MemMessage(Topic.RADAR_ADC, t, adc)
 
     def merged() -> Iterator[MemMessage]:
         wrote_tf = nominal is None
-        images = camera_stream() if camera_stream is not None else camera_messages(config, camera, intrinsics)
+        if camera_stream is not None:
+            images = camera_stream()
+        else:
+            slots = radar_slots(config, start_ns, radar_cfg.frame_period_s)
+            images = camera_messages(config, camera, intrinsics, slots)
         for t_ns, _, _, m in heapq.merge(radar(), images, key=lambda e: (e[0], e[1])):
             if not wrote_tf and nominal is not None:
                 (tx, ty, tz), (qx, qy, qz, qw) = nominal
@@ -159,6 +169,24 @@ def capture_messages(
     return merged()
 
 
+def camera_slots(config: IngestConfig) -> tuple[int, int] | None:
+    """The radar slots of ``config.frame_stride`` (:func:`radlog.stages.ingest.radar_slots`) read from the
+    capture's radar config and start time, for a process that reads only the camera (None for stride 1)."""
+    from radlog.radar.dca1000 import read_capture_start_time
+    from radlog.radar.formats import find_radar_config, load_radar_config
+    from radlog.stages.ingest import radar_slots
+
+    if config.frame_stride == 1:
+        return None
+    cap = Path(config.capture_dir)
+    cfg_path = Path(config.radar_config) if config.radar_config else find_radar_config(cap)
+    if cfg_path is None:
+        return None
+    radar_cfg, _ = load_radar_config(cfg_path)
+    start_ns = config.start_time_ns if config.start_time_ns is not None else read_capture_start_time(cap)
+    return radar_slots(config, start_ns, radar_cfg.frame_period_s)
+
+
 def _camera_source(config: IngestConfig) -> tuple[Any, Any]:
     """The capture's camera source and intrinsics (None when there are none), as ``radlog ingest`` finds them."""
     from radlog.vision.frames import discover_camera, discover_intrinsics, open_camera_source
@@ -172,21 +200,25 @@ def _camera_source(config: IngestConfig) -> tuple[Any, Any]:
     return camera, (load_intrinsics(intr_path) if intr_path is not None else None)
 
 
-def camera_messages(config: IngestConfig, camera: Any, intrinsics: Any) -> Iterator[tuple[int, int, int, MemMessage]]:
+def camera_messages(
+    config: IngestConfig, camera: Any, intrinsics: Any, slots: tuple[int, int] | None = None
+) -> Iterator[tuple[int, int, int, MemMessage]]:
     """``(t_ns, order, index, message)`` of the capture's /camera/calibration (first) and /camera/image messages.
 
     ``order`` ranks messages of equal time in :func:`capture_messages`'s merge (calibration 1, images 3).
+    ``slots``: the radar slots of ``config.frame_stride`` (:func:`radlog.stages.ingest.radar_slots`), whose
+    nearest frames are kept, as ``radlog ingest`` keeps them.
     """
     from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 
     from radlog.logio.timeconv import ns_to_timestamp
+    from radlog.stages.ingest import strided_camera_frames
     from radlog.vision.frames import iter_camera_frames
     from radlog.vision.intrinsics import to_foxglove_calibration
 
     first = True
-    for k, cf in enumerate(
-        iter_camera_frames(camera, start_time_ns=config.camera_start_time_ns, jpeg_quality=config.jpeg_quality)
-    ):
+    frames = iter_camera_frames(camera, start_time_ns=config.camera_start_time_ns, jpeg_quality=config.jpeg_quality)
+    for k, cf in enumerate(strided_camera_frames(frames, lambda f: f.t_ns, config, slots)):
         if first and intrinsics is not None:
             calib = to_foxglove_calibration(intrinsics, cf.t_ns)
             yield cf.t_ns, 1, -1, MemMessage(Topic.CAMERA_CALIBRATION, cf.t_ns, calib)

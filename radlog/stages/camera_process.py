@@ -109,7 +109,7 @@ def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: An
     Each message goes as one :func:`encode_record`; the stream ends with an ``end`` control record or, on an
     error, an ``error`` one (the radlog error's class name and message).
     """
-    from radlog.stages.calibrate import MemMessage, _camera_source, camera_messages
+    from radlog.stages.calibrate import MemMessage, _camera_source, camera_messages, camera_slots
 
     try:
         from radlog.radar.dsp import import_torch
@@ -120,9 +120,10 @@ def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: An
 
         stage = DetectStage(replace(detect, radar_detector="none"), source)
         camera, intrinsics = _camera_source(ingest)
+        slots = camera_slots(ingest)
 
         def prefetched() -> Iterator[tuple[int, int, int, MemMessage, Any]]:
-            for t_ns, order, k, m in camera_messages(ingest, camera, intrinsics):
+            for t_ns, order, k, m in camera_messages(ingest, camera, intrinsics, slots):
                 yield t_ns, order, k, m, (stage.prefetch(cast(Any, m)) if m.topic == Topic.CAMERA_IMAGE else None)
 
         for t_ns, order, k, m, pre in run_ahead(

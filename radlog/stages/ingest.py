@@ -22,14 +22,16 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 from radlog.errors import ConfigError, InputError, OutputError
 from radlog.logio.stage import run_ahead
+
+_T = TypeVar("_T")
 
 #: Chunk compressions the writer offers.
 COMPRESSIONS: tuple[str, ...] = ("zstd", "lz4", "none")
@@ -59,6 +61,15 @@ class IngestConfig:
     """DCA1000 frames read and reorganised per batch (memory: this many frames)."""
     jpeg_quality: int = 95
     """JPEG quality where a video's frames must be encoded (non-MJPEG codecs)."""
+    frame_stride: int = 1
+    """Keep every Nth radar frame (frame indices 0, N, 2N, …) and, of the camera frames, the one nearest each
+    kept radar frame's time (:func:`nearest_per_slot`; without radar, every Nth camera frame): 1/N of the
+    downstream work.  1: every frame."""
+
+    def validate(self) -> None:
+        """Raise :class:`ConfigError` for an impossible option."""
+        if isinstance(self.frame_stride, bool) or not isinstance(self.frame_stride, int) or self.frame_stride < 1:
+            raise ConfigError(f"--frame-stride must be a whole number >= 1, got {self.frame_stride!r}")
 
 
 @dataclass(frozen=True)
@@ -203,6 +214,57 @@ def frame_time_ns(start_ns: int, index: int, period_s: float) -> int:
     return int(start_ns) + round(index * period_s * 1e9)
 
 
+def nearest_per_slot(items: Iterable[_T], t_ns: Callable[[_T], int], origin_ns: int, step_ns: int) -> Iterator[_T]:
+    """Of time-ordered ``items``, the one nearest each slot time ``origin + k * step`` (any whole ``k``), in order.
+
+    An item belongs to the slot ``k = floor((t - origin) / step + 1/2)`` (the nearest slot time; halfway: the
+    later slot); of a slot's items the nearest to its time is kept (a tie: the earlier).  With ``origin`` a
+    radar frame's time and ``step`` the kept radar frames' spacing (``--frame-stride`` × the frame period), each
+    kept radar frame keeps the camera frame a match would pair with it.  Streams: one item is held back.
+    """
+    if step_ns <= 0:
+        raise ValueError(f"slot step must be > 0 ns, got {step_ns}")
+    best: _T | None = None
+    best_slot, best_dist = 0, 0
+    for item in items:
+        t = int(t_ns(item))
+        slot = (t - origin_ns + step_ns // 2) // step_ns
+        dist = abs(t - (origin_ns + slot * step_ns))
+        if best is not None and slot == best_slot:
+            if dist < best_dist:
+                best, best_dist = item, dist
+            continue
+        if best is not None:
+            yield best
+        best, best_slot, best_dist = item, slot, dist
+    if best is not None:
+        yield best
+
+
+def radar_slots(config: IngestConfig, start_ns: int | None, frame_period_s: float | None) -> tuple[int, int] | None:
+    """``(origin_ns, step_ns)`` of :func:`nearest_per_slot` for the camera frames of ``config``'s frame stride:
+    the radar's start and its kept frames' spacing; None for a stride of 1 or without radar (then every
+    ``frame_stride``-th camera frame is kept)."""
+    if config.frame_stride == 1 or start_ns is None or not frame_period_s:
+        return None
+    return int(start_ns), round(config.frame_stride * frame_period_s * 1e9)
+
+
+def strided_camera_frames(
+    frames: Iterable[_T], t_ns: Callable[[_T], int], config: IngestConfig, slots: tuple[int, int] | None
+) -> Iterator[_T]:
+    """The camera frames ``config.frame_stride`` keeps: all (stride 1), the nearest of each radar slot
+    (``slots`` from :func:`radar_slots`), or every Nth one (no radar)."""
+    if config.frame_stride == 1:
+        yield from frames
+    elif slots is not None:
+        yield from nearest_per_slot(frames, t_ns, *slots)
+    else:
+        for k, frame in enumerate(frames):
+            if k % config.frame_stride == 0:
+                yield frame
+
+
 class _Event:
     """One message to write, ordered by time and then by kind (config/calibration before data)."""
 
@@ -255,6 +317,7 @@ def run_ingest(config: IngestConfig, output: str, *, force: bool = False, quiet:
         raise InputError(f"--compression {config.compression!r}: use one of {', '.join(COMPRESSIONS)}")
     if output != "-" and Path(output).exists() and not force:
         raise OutputError(f"{output}: exists (pass --force to overwrite)")
+    config.validate()
 
     # ----- radar
     reader: DCA1000Reader | None = None
@@ -303,6 +366,8 @@ def run_ingest(config: IngestConfig, output: str, *, force: bool = False, quiet:
 
             def encoded() -> Iterator[tuple[int, Any]]:
                 for frame in reader.frames():
+                    if frame.frame_index % config.frame_stride:
+                        continue
                     t = frame_time_ns(start_ns, frame.frame_index, period)
                     yield t, encode_adc_frame(frame.iq, t, frame.frame_index, stream_offset=frame.stream_offset)
 
@@ -320,7 +385,9 @@ def run_ingest(config: IngestConfig, output: str, *, force: bool = False, quiet:
                 return
             first = True
             cam_start = config.camera_start_time_ns
-            for cf in iter_camera_frames(camera, start_time_ns=cam_start, jpeg_quality=config.jpeg_quality):
+            frames = iter_camera_frames(camera, start_time_ns=cam_start, jpeg_quality=config.jpeg_quality)
+            slots = radar_slots(config, start_ns, radar_cfg.frame_period_s if radar_cfg is not None else None)
+            for cf in strided_camera_frames(frames, lambda f: f.t_ns, config, slots):
                 if first and intrinsics is not None:
                     cal = to_foxglove_calibration(intrinsics, cf.t_ns)
 
@@ -344,6 +411,8 @@ def run_ingest(config: IngestConfig, output: str, *, force: bool = False, quiet:
                 yield _Event(cf.t_ns, 3, emit)
 
         total = reader.num_frames if reader is not None else (camera.frame_count_hint if camera else None)
+        if total:
+            total = -(-total // config.frame_stride)  # the frames kept
         with Progress(total or None, "ingest", unit="frames", quiet=quiet) as progress:
             wrote_tf = nominal is None
             for event in _merge(radar_events(), camera_events()):

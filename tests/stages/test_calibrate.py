@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -11,7 +12,7 @@ from typer.testing import CliRunner
 
 from radlog.calib.matching import MatchConfig
 from radlog.cli import app
-from radlog.errors import ConfigError, InputError
+from radlog.errors import CalibrationError, ConfigError, InputError
 from radlog.logio.reader import open_log
 from radlog.logio.topics import Topic
 from radlog.models.discriminator import DEFAULT_WEIGHTS
@@ -30,7 +31,6 @@ def _pairs(path: Path) -> list[Any]:
 @pytest.fixture(scope="module")
 def piped(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     """A 1 s simulated capture, camera boxes from its labels (test-only detections), and the piped stages' run."""
-    from radlog.errors import CalibrationError
     from radlog.geometry.pnp import SolverConfig
     from radlog.models.discriminator import load_discriminator
     from radlog.models.discriminator_train import import_csv_from_labels
@@ -68,7 +68,6 @@ def piped(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped discriminator weights")
 def test_calibrate_equals_piped_stages(piped: dict[str, Any], tmp_path: Path) -> None:
-    from radlog.errors import CalibrationError
     from radlog.stages.calibrate import CalibrateConfig, run_calibrate
     from radlog.stages.ingest import IngestConfig
 
@@ -172,7 +171,6 @@ def _camera_children() -> list[Any]:
 
 def test_a_camera_process_made_ahead_is_closed_when_the_run_does_not_want_it(tmp_path: Path) -> None:
     """run_calibrate closes a camera process handed to it that the config does not use, and one of a failed run."""
-    from radlog.errors import CalibrationError
     from radlog.stages.calibrate import CalibrateConfig, CameraProcess, run_calibrate
     from radlog.stages.detect import DetectStageConfig
     from radlog.stages.ingest import IngestConfig
@@ -232,13 +230,12 @@ def test_pipelined_chain_raises_a_front_error_and_stops() -> None:
 
 
 def _chain_log(
-    cap: Path, tmp: Path, camera_process: bool, name: str, ahead: bool = False
+    cap: Path, tmp: Path, camera_process: bool, name: str, ahead: bool = False, frame_stride: int = 1
 ) -> tuple[Any, list[tuple[str, int, bytes]]]:
     """calibrate with the built-in camera detector: (the JSON or the error text, the log's camera-side messages).
 
     ``ahead``: the camera process is made before the run (as the CLI does) and handed to it.
     """
-    from radlog.errors import CalibrationError
     from radlog.models.discriminator import load_discriminator
     from radlog.stages.calibrate import CalibrateConfig, CameraProcess, detect_config_for, run_calibrate
     from radlog.stages.ingest import IngestConfig
@@ -246,7 +243,7 @@ def _chain_log(
     child = CameraProcess() if ahead else None
 
     cfg = CalibrateConfig(
-        ingest=IngestConfig(capture_dir=str(cap)),
+        ingest=IngestConfig(capture_dir=str(cap), frame_stride=frame_stride),
         detect=detect_config_for("builtin", load_discriminator()),
         match=MATCH,
         camera_process=camera_process,
@@ -274,6 +271,48 @@ def test_camera_process_gives_the_in_process_chain(piped: dict[str, Any], tmp_pa
     assert remote == local
     assert ahead == local
     assert _camera_children() == []
+
+
+@pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped discriminator weights")
+def test_camera_process_keeps_the_frames_of_the_frame_stride(piped: dict[str, Any], tmp_path: Path) -> None:
+    """With --frame-stride the child keeps the images the in-process chain keeps (it reads the radar's timing
+    itself): the same images, detections, pairs and result."""
+    remote = _chain_log(piped["cap"], tmp_path, True, "remote", frame_stride=2)
+    local = _chain_log(piped["cap"], tmp_path, False, "local", frame_stride=2)
+    assert sum(1 for t, _, _ in local[1] if t == Topic.CAMERA_DETECTIONS) == 15  # half the 1 s capture's images
+    assert remote == local
+    assert _camera_children() == []
+
+
+@pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped discriminator weights")
+def test_calibrate_with_a_frame_stride_equals_the_piped_stages_with_it(piped: dict[str, Any], tmp_path: Path) -> None:
+    """``radlog ingest --frame-stride 2 | rad | detect | match`` gives the pairs calibrate --frame-stride 2 gives."""
+    from radlog.stages.calibrate import CalibrateConfig, run_calibrate
+    from radlog.stages.detect import run_detect
+    from radlog.stages.ingest import IngestConfig, run_ingest
+    from radlog.stages.match import run_match
+    from radlog.stages.rad import RadStageConfig, run_rad
+
+    ingest = IngestConfig(capture_dir=str(piped["cap"]), frame_stride=2)
+    a, b, c, m = (tmp_path / f"{n}.mcap" for n in ("ingest", "rad", "detect", "match"))
+    run_ingest(ingest, str(a), quiet=True)
+    with open_log(str(a)) as r:
+        msgs = list(r.messages(topics={Topic.RADAR_ADC, Topic.CAMERA_IMAGE}))
+    assert [msg.decode().frame_index for msg in msgs if msg.topic == Topic.RADAR_ADC] == list(range(0, 30, 2))
+    kept = {str(msg.log_time_ns) for msg in msgs if msg.topic == Topic.CAMERA_IMAGE}
+    # the label boxes of the kept images only (import: refuses boxes of images it is not given)
+    rows = Path(piped["detect"].camera_detector.removeprefix("import:")).read_text().splitlines()
+    dets = tmp_path / "dets.csv"
+    dets.write_text("\n".join([rows[0], *(r for r in rows[1:] if r.split(",")[0] in kept)]) + "\n")
+    detect = replace(piped["detect"], camera_detector=f"import:{dets}")
+    run_rad(RadStageConfig(), str(a), str(b), quiet=True)
+    run_detect(detect, str(b), str(c), quiet=True)
+    run_match(MATCH, str(c), str(m), quiet=True)
+    cfg = CalibrateConfig(ingest=ingest, detect=detect, match=MATCH, solve=piped["solve"])
+    log = tmp_path / "x.mcap"
+    run_calibrate(cfg, json_path=str(tmp_path / "x.json"), output=str(log), quiet=True)
+    piped_pairs = [p.SerializeToString() for p in _pairs(m)]
+    assert piped_pairs and [p.SerializeToString() for p in _pairs(log)] == piped_pairs
 
 
 def test_camera_process_error_is_the_in_process_error(piped: dict[str, Any], tmp_path: Path) -> None:

@@ -317,3 +317,62 @@ def test_nominal_extrinsic_checks(tmp_path: Path) -> None:
         load_nominal_extrinsic(p)
     p.write_text(json.dumps({"quaternion_xyzw": [0, 0, 0, 1], "translation_m": [1, 2, 3]}))
     assert load_nominal_extrinsic(p) == ((1.0, 2.0, 3.0), (0.0, 0.0, 0.0, 1.0))
+
+
+def test_nearest_per_slot_keeps_the_item_nearest_each_slot_time() -> None:
+    from radlog.stages.ingest import nearest_per_slot
+
+    # slots of 100 around 0, 100, 200, ...: 40 and 60 -> slot 0 and 1; 150 is halfway: the later slot (2)
+    times = [-30, 10, 40, 60, 90, 150, 160, 240, 260, 420]
+    kept = list(nearest_per_slot(times, lambda t: t, 0, 100))
+    assert kept == [10, 90, 160, 260, 420]
+    assert list(nearest_per_slot([95, 105], lambda t: t, 0, 100)) == [95]  # a tie: the earlier
+    assert list(nearest_per_slot([], lambda t: t, 0, 100)) == []
+    with pytest.raises(ValueError, match="step"):
+        list(nearest_per_slot(times, lambda t: t, 0, 0))
+
+
+def test_frame_stride_keeps_every_nth_radar_frame_and_the_image_nearest_each(tmp_path: Path) -> None:
+    cfg = small_cfg()
+    cap = tmp_path / "cap"
+    frames = make_radar(cap, cfg, 6)
+    period_ns = round(cfg.frame_period_s * 1e9)
+    dt_ns = period_ns // 2  # two images per radar frame, the first 5 ms after the radar's start
+    images = make_camera(cap, 12, START_NS + 5_000_000, dt_ns)
+    out = tmp_path / "out.mcap"
+    res = run_cli(str(cap), "-o", str(out), "--frame-stride", "3")
+    assert res.returncode == 0, res.stderr.decode()
+    msgs = read_log(out)
+    adc = [m for topic, _, m in msgs if topic == "/radar/adc"]
+    assert [m.frame_index for m in adc] == [0, 3]
+    for m in adc:
+        np.testing.assert_array_equal(decode_adc_frame_int16(m), frames[m.frame_index])
+    kept = [(t, m.data) for topic, t, m in msgs if topic == "/camera/image"]
+    image_times = [START_NS + 5_000_000 + k * dt_ns for k in range(12)]
+    for m in adc:  # each kept radar frame keeps the image a match would pair with it
+        t_radar = frame_time_ns(START_NS, m.frame_index, cfg.frame_period_s)
+        k = min(range(12), key=lambda j: abs(image_times[j] - t_radar))
+        assert (image_times[k], images[k]) in kept
+    assert len(kept) == 3  # 12 images over 6 frame periods: one per slot of 3 periods (the last has no radar frame)
+    assert [t for topic, t, _ in msgs if topic == "/camera/calibration"] == [kept[0][0]]
+
+
+def test_frame_stride_without_radar_keeps_every_nth_image(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    cap = tmp_path / "cap"
+    images = make_camera(cap, 5, START_NS, 33_000_000)
+    out = tmp_path / "o.mcap"
+    code, err = run_main(capsys, str(cap), "-o", str(out), "--frame-stride", "2")
+    assert code == 0, err
+    assert [m.data for t, _, m in read_log(out) if t == "/camera/image"] == images[::2]
+
+
+@pytest.mark.parametrize("stride", ["0", "-2"])
+def test_bad_frame_stride_is_exit_2_with_one_line_and_no_output(tmp_path: Path, stride: str) -> None:
+    cap = tmp_path / "cap"
+    make_radar(cap, small_cfg(), 2)
+    out = tmp_path / "out.mcap"
+    res = run_cli(str(cap), "-o", str(out), "--frame-stride", stride)
+    err = res.stderr.decode().strip()
+    assert res.returncode == 2, err
+    assert err.splitlines() == [f"radlog: error: --frame-stride must be a whole number >= 1, got {stride}"]
+    assert not out.exists()
