@@ -29,8 +29,8 @@ nice -n 10 radlog train radar-features --seeds 1000-1023 --eval-seeds 0-3 --cach
 # the simulator's object ids (training labels only); validation on seed 1039 of each scenario, with the detector's
 # boxes. The radar objects are the YOLO detector's (needs its weights above). `radlog calibrate` runs the radar
 # detector and the detect embeddings this model was trained on. About an hour from nothing on a busy 2-core CPU:
-# the 80 simulations, 160 detect logs, then 2.6 M pairs at ~20 s per epoch (30 min measured with the parking-lot
-# detect logs at hand; the best validation epoch was the 4th).
+# the 80 simulations, 160 detect logs, then 2.6 M pairs at ~20 s per epoch (measured: 30 min with the captures
+# simulated and the parking-lot detect logs at hand; the best validation epoch was the 4th).
 DISC_WORK="${DISC_WORK:-${TMPDIR:-/tmp}/radlog-discriminator-train}"
 nice -n 10 radlog train discriminator --seeds 1000-1039 --scenarios parking-lot,street --seconds 8 --epochs 60 \
   --threads 2 --radar-detector yolo --radar-features auto --camera-embedding crop-cnn-v1 --camera-boxes labels,builtin \
