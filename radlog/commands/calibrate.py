@@ -92,7 +92,8 @@ def calibrate(
 
     The detect stage computes the embeddings the discriminator was trained on.  The result is that of the
     piped stages (radlog ingest | rad | detect | match | solve).  The labels of a simulated capture are never
-    read unless --labels names them, and then only to score the matches.
+    read unless --labels names them, and then only to score the matches.  On 30 fps data, --frame-stride 2
+    calibrates in about half the time, as accurately on the simulated parking lots (README).
     """
     from radlog.stages.calibrate import CameraProcess, camera_process_wanted, print_summary
 
