@@ -52,15 +52,21 @@ class AuditConfig:
     camera_detector: str = "auto"
     """Camera detector for calibrating capture dirs (as ``radlog calibrate --camera-detector``; ``auto``: the
     built-in one, see :func:`radlog.stages.demo.choose_camera_detector`)."""
+    frame_stride: int = 1
+    """Capture dirs are calibrated on every Nth radar frame and the image nearest each (``radlog calibrate
+    --frame-stride``; 2 halves the work on 30 fps data)."""
 
     def validate(self) -> None:
-        """Raise :class:`~radlog.errors.InputError` for an impossible option."""
+        """Raise :class:`~radlog.errors.InputError` (:class:`~radlog.errors.ConfigError` for the frame stride)
+        for an impossible option."""
         from radlog.errors import InputError
+        from radlog.stages.ingest import check_frame_stride
 
         for name in ("drift_rotation_deg", "drift_translation_cm"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
                 raise InputError(f"--{name.replace('_', '-')} must be a positive number, got {value}")
+        check_frame_stride(self.frame_stride)
 
 
 @dataclass
@@ -312,7 +318,8 @@ def _audit_capture(row: AuditRow, path: Path, config: AuditConfig) -> tuple[tupl
     row.file_bytes = sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
     detector = choose_camera_detector(config.camera_detector)
     cfg = CalibrateConfig(
-        ingest=IngestConfig(capture_dir=str(path)), detect=DetectStageConfig(camera_detector=detector)
+        ingest=IngestConfig(capture_dir=str(path), frame_stride=config.frame_stride),
+        detect=DetectStageConfig(camera_detector=detector),
     )
     run = run_calibrate(cfg, json_path=None, quiet=True)
     pose = _fill_from_solution(row, run.outcome.solution, "calibrate")

@@ -6,7 +6,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from radlog.commands._options import QuietOpt
+from radlog.commands._options import FrameStrideOpt, QuietOpt
 
 
 def audit(
@@ -48,6 +48,7 @@ def audit(
     salvage: Annotated[
         bool, typer.Option("--salvage", help="Audit truncated logs up to their last whole chunk.")
     ] = False,
+    frame_stride: FrameStrideOpt = 1,
     quiet: QuietOpt = False,
 ) -> None:
     """For each log: the extrinsic (its /calib/result, or its pairs solved), the difference from its nominal
@@ -62,6 +63,7 @@ def audit(
         solve_pairs=not no_solve,
         salvage=salvage,
         camera_detector=camera_detector,
+        frame_stride=frame_stride,
     )
     config.validate()
     if table is not None:

@@ -68,8 +68,13 @@ class IngestConfig:
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` for an impossible option."""
-        if isinstance(self.frame_stride, bool) or not isinstance(self.frame_stride, int) or self.frame_stride < 1:
-            raise ConfigError(f"--frame-stride must be a whole number >= 1, got {self.frame_stride!r}")
+        check_frame_stride(self.frame_stride)
+
+
+def check_frame_stride(value: object) -> None:
+    """Raise :class:`ConfigError` unless ``value`` is a whole number >= 1 (``--frame-stride``)."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigError(f"--frame-stride must be a whole number >= 1, got {value!r}")
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ from _testload import load_helper
 
 from radlog.audit.core import AuditConfig, AuditRow, audit_log, drift_verdict, extrinsic_difference
 from radlog.audit.engine import AuditRun, audit_table, expand_inputs, format_summary, run_audit, write_table
-from radlog.errors import InputError
+from radlog.errors import ConfigError, InputError
 
 
 def _synth_log() -> Any:
@@ -159,3 +159,19 @@ def test_capture_dir_is_calibrated_and_without_a_camera_detector_fails_with_the_
     row = audit_log(str(cap), AuditConfig(camera_detector="none"))
     assert row.kind == "capture" and row.verdict == "failed"
     assert "camera" in (row.error or "") and str(cap) in (row.error or "")
+
+
+def test_capture_dir_with_a_frame_stride_is_calibrated_on_every_other_frame(tmp_path: Path) -> None:
+    """``AuditConfig.frame_stride`` reaches calibrate: the capture's estimate comes from about half the pairs."""
+    from radlog.sim.scenarios import ScenarioConfig
+    from radlog.stages.simulate import CameraSimConfig, SimulateConfig, run_simulate
+
+    cap = tmp_path / "capture"
+    scenario = ScenarioConfig(scenario="parking-lot", seed=8, duration_s=1.0)
+    run_simulate(SimulateConfig(scenario=scenario, camera=CameraSimConfig(width=640, height=360)), cap, quiet=True)
+    rows = [audit_log(str(cap), AuditConfig(frame_stride=stride)) for stride in (1, 2)]
+    assert [(r.kind, r.source) for r in rows] == [("capture", "calibrate")] * 2, [r.error for r in rows]
+    every, strided = (int(r.num_pairs or 0) for r in rows)
+    assert 0 < strided < every
+    with pytest.raises(ConfigError, match="--frame-stride"):
+        AuditConfig(frame_stride=0).validate()
