@@ -20,9 +20,7 @@ from __future__ import annotations
 import functools
 import importlib
 import os
-import signal
 import sys
-import threading
 import traceback
 from collections.abc import Callable
 from typing import Annotated, Any, NoReturn
@@ -31,6 +29,7 @@ import typer
 
 from radlog import __version__
 from radlog.errors import RadlogError
+from radlog.interrupts import Terminated
 
 COMMANDS: tuple[tuple[str, str, str], ...] = (
     ("ingest", "ingest", "ingest"),
@@ -53,14 +52,6 @@ COMMANDS: tuple[tuple[str, str, str], ...] = (
 EXIT_INTERRUPTED = 130
 EXIT_TERMINATED = 143
 EXIT_BROKEN_PIPE = 141
-
-
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread so that outputs are cleaned up as for Ctrl-C."""
-
-
-def _on_sigterm(signum: int, frame: Any) -> None:
-    raise Terminated()
 
 
 def _forget_unhandled_interrupt() -> None:
@@ -129,21 +120,20 @@ def _guarded(func: Callable[..., Any]) -> Callable[..., Any]:
 
     @functools.wraps(func)
     def wrapper(*args: Any, **kwargs: Any) -> Any:
-        old_sigterm: Any = None
-        if threading.current_thread() is threading.main_thread():
-            try:
-                if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
-                    old_sigterm = signal.signal(signal.SIGTERM, _on_sigterm)
-            except ValueError:
-                old_sigterm = None
+        from radlog import interrupts
+
         try:
-            return func(*args, **kwargs)
+            with interrupts.handling():
+                result = func(*args, **kwargs)
+                interrupts.check()  # a signal whose KeyboardInterrupt Python dropped: the run still ends as asked
+            return result
         except RadlogError as err:
             if _State.debug:
                 traceback.print_exc()
             _silence_stdout()
             fail(str(err), err.exit_code)
         except KeyboardInterrupt as err:
+            interrupts.clear()
             if _State.debug:
                 traceback.print_exc()
             _silence_stdout()
@@ -155,12 +145,6 @@ def _guarded(func: Callable[..., Any]) -> Callable[..., Any]:
             # The reader of our stdout went away (e.g. `| head`): stop quietly.
             _silence_stdout()
             raise SystemExit(EXIT_BROKEN_PIPE) from None
-        finally:
-            if old_sigterm is not None:
-                try:
-                    signal.signal(signal.SIGTERM, old_sigterm)
-                except ValueError:
-                    pass
         return None
 
     return wrapper

@@ -458,8 +458,11 @@ class CalibrateRun(NamedTuple):
 
 def _run_chain(source: Iterable[MemMessage], stages: list[ChainStage], sink: Any | None, progress: Any | None) -> None:
     """Push every source message through the stages; ``sink(message)`` gets what is kept (not the heavy topics)."""
+    from radlog.interrupts import check
+
     keep = _keeper(sink)
     for m in source:
+        check()  # a Ctrl-C that Python dropped (it landed in an import's callback) stops the run here
         _push_from(0, [m], stages, keep)
         if progress is not None and m.topic == Topic.RADAR_ADC:
             progress.advance()
@@ -498,6 +501,7 @@ def _run_chain_pipelined(
     """
     from contextlib import closing
 
+    from radlog.interrupts import check
     from radlog.logio.stage import run_ahead
 
     head, tail = stages[:split], stages[split:]
@@ -524,6 +528,7 @@ def _run_chain_pipelined(
     if first is None or not callable(prefetch):
         with closing(batches):  # on an error here, the front thread stops too
             for batch in batches:
+                check()  # a Ctrl-C that Python dropped stops the run here (see radlog.interrupts)
                 for m in batch:
                     _push_from(0, [m], tail, keep)
     else:
@@ -538,6 +543,7 @@ def _run_chain_pipelined(
 
         with closing(run_ahead(prefetched(), queue_size, "radlog-calibrate-prefetch")) as pairs:
             for items in pairs:
+                check()  # a Ctrl-C that Python dropped stops the run here (see radlog.interrupts)
                 for m, pre in items:  # the first tail stage's work on m was begun by the prefetch thread
                     _push_from(1, [m], tail, keep)
                     if m.topic in consumes:
