@@ -97,8 +97,7 @@ class TrainConfig:
             raise ConfigError("training needs at least 2 seeds (the last one validates)")
         from radlog.sim.scenarios import SCENARIOS
 
-        if not self.scenarios or len(set(self.scenarios)) != len(self.scenarios):
-            raise ConfigError(f"scenarios: one or more distinct scenarios are needed, got {list(self.scenarios)}")
+        _check_distinct(self.scenarios, "scenarios", "scenarios")
         unknown = [s for s in self.scenarios if s not in SCENARIOS]
         if unknown:
             raise ConfigError(f"scenarios: unknown {unknown} (known: {', '.join(SCENARIOS)})")
@@ -106,13 +105,18 @@ class TrainConfig:
             raise ConfigError("training seeds must be disjoint from the evaluation seeds 0-99")
         if self.seconds <= 0 or self.epochs < 1 or self.batch_size < 1 or self.learning_rate <= 0:
             raise ConfigError("seconds, epochs, batch size and learning rate must be > 0")
-        if not self.camera_boxes or len(set(self.camera_boxes)) != len(self.camera_boxes):
-            raise ConfigError(f"camera boxes: one or more distinct sources are needed, got {list(self.camera_boxes)}")
+        _check_distinct(self.camera_boxes, "camera boxes", "sources")
         if any(not source.strip() for source in self.camera_boxes):
             raise ConfigError(f"camera boxes: an empty source name in {list(self.camera_boxes)}")
         from radlog.models.discriminator import check_trainable_radar_detector
 
         check_trainable_radar_detector(self.radar_detector)
+
+
+def _check_distinct(values: tuple[str, ...], option: str, what: str) -> None:
+    """:class:`ConfigError` unless ``values`` holds one or more names, none twice."""
+    if not values or len(set(values)) != len(values):
+        raise ConfigError(f"{option}: one or more distinct {what} are needed, got {list(values)}")
 
 
 class Samples(NamedTuple):
