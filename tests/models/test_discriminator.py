@@ -26,6 +26,7 @@ from radlog.models.discriminator import (
     pair_features,
 )
 from radlog.models.discriminator_train import (
+    Samples,
     TrainConfig,
     _auc,
     _concat_samples,
@@ -99,10 +100,7 @@ def test_fit_keeps_the_net_of_its_best_validation_epoch(tmp_path: Path, capsys: 
     import torch
 
     torch.set_num_threads(1)
-    for name in ("a", "b"):
-        (tmp_path / name).mkdir()
-    train = samples_from_log(write_synthetic_log(tmp_path / "a" / "det.mcap", seed=1), tmp_path / "a" / "labels.jsonl")
-    val = samples_from_log(write_synthetic_log(tmp_path / "b" / "det.mcap", seed=2), tmp_path / "b" / "labels.jsonl")
+    train, val = _two_synthetic_samples(tmp_path)
     cfg = TrainConfig(seeds=(1000, 1001), batch_size=16, learning_rate=0.05)  # high: the AUC peaks early
     kept, aucs = fit(train.features, train.label, cfg, epochs=8, x_val=val.features, y_val=val.label,
                      keep_best=True, progress="test")  # fmt: skip
@@ -164,11 +162,18 @@ def test_train_config_scenarios() -> None:
             TrainConfig(scenarios=bad).validate()
 
 
-def test_samples_of_several_box_sources_concatenate(tmp_path: Path) -> None:
-    for name in ("a", "b"):
+def _two_synthetic_samples(tmp_path: Path) -> tuple[Samples, Samples]:
+    """The samples of two synthetic detection logs (seeds 1 and 2), each in its own folder with its labels."""
+    out = []
+    for seed, name in ((1, "a"), (2, "b")):
         (tmp_path / name).mkdir()
-    a = samples_from_log(write_synthetic_log(tmp_path / "a" / "det.mcap", seed=1), tmp_path / "a" / "labels.jsonl")
-    b = samples_from_log(write_synthetic_log(tmp_path / "b" / "det.mcap", seed=2), tmp_path / "b" / "labels.jsonl")
+        log = write_synthetic_log(tmp_path / name / "det.mcap", seed=seed)
+        out.append(samples_from_log(log, tmp_path / name / "labels.jsonl"))
+    return out[0], out[1]
+
+
+def test_samples_of_several_box_sources_concatenate(tmp_path: Path) -> None:
+    a, b = _two_synthetic_samples(tmp_path)
     both = _concat_samples([a, b])
     assert both.features.shape == (a.label.size + b.label.size, a.features.shape[1])
     np.testing.assert_array_equal(both.label, np.concatenate([a.label, b.label]))
