@@ -8,7 +8,8 @@ For each evaluation seed (default 0; evaluation seeds are 0–99, the discrimina
    visible, imported with ``--camera-detector import:`` — a perfect camera detector, to isolate the radar side;
    calibrate itself never reads the labels);
 3. run ``radlog calibrate`` in process (timed), with the labels given for scoring the matches only;
-4. report: rotation and translation errors against ground_truth.json; matching precision and recall; the
+4. report: rotation and translation errors against ground_truth.json; matching precision and recall (of every
+   match, and of the correspondences: the matches no image border, nearer box or range limit cuts); the
    paper-style table (MARE / RMSRE over all points and inliers, counts); the correspondences' noise floor
    (RMS reprojection error of the correctly matched pairs under the true extrinsic) and the inlier RMSRE
    against it; OpenCV's solvePnPRansac + solvePnPRefineLM on the same correspondences (errors and the ratio);
@@ -61,10 +62,10 @@ def _object_centres(run, truth, n: int) -> np.ndarray:  # type: ignore[no-untype
     labels call the match correct (radar detection and box of the same object), else NaN."""
     out = np.full((n, 3), np.nan)
     k = 0
-    for frame, image, rows, cols in run.match.emitted:
-        rid, cid = truth.radar_ids(frame), truth.camera_ids(image)
-        objs = {int(o["object_id"]): o for o in truth.radar.get(frame.frame_index, [])}
-        for r, c in zip(rows, cols, strict=True):
+    for e in run.match.emitted:
+        rid, cid = truth.radar_ids(e.frame), truth.camera_ids(e.image)
+        objs = {int(o["object_id"]): o for o in truth.radar.get(e.frame.frame_index, [])}
+        for r, c in zip(e.rows, e.cols, strict=True):
             if k < n and rid[r] >= 0 and rid[r] == cid[c] and int(rid[r]) in objs:
                 out[k] = objs[int(rid[r])]["box3d_radar"]["center_m"]
             k += 1
@@ -121,7 +122,7 @@ def _coverage(ext: dict[str, Any], R: Any, t: Any, R_gt: Any, t_gt: Any) -> dict
 
 
 def bench_seed(seed: int, args: argparse.Namespace) -> dict:
-    from radlog.calib.pairs_table import pairs_arrays, pairs_from_messages
+    from radlog.calib.pairs_table import correspondence_rows, pairs_arrays, pairs_from_messages
     from radlog.geometry.metrics import rotation_error_deg, translation_error_m
     from radlog.geometry.pnp import SolverConfig
     from radlog.logio.reader import open_log
@@ -166,12 +167,14 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
     R, t = np.asarray(ext["rotation_matrix"]), np.asarray(ext["translation_m"])  # noqa: N806
     intr = load_intrinsics(cap / "camera.yaml")
     with open_log(str(out_log)) as r:
-        df = pairs_from_messages([m.decode() for m in r.messages(topics={Topic.CALIB_PAIRS})])
+        df_all = pairs_from_messages([m.decode() for m in r.messages(topics={Topic.CALIB_PAIRS})])
+    use = correspondence_rows(df_all)  # the matches that are correspondences: what the solver uses
+    df = df_all[use]
     pts = np.column_stack([df["radar_x"].to_numpy(), df["radar_y"].to_numpy(), df["radar_z"].to_numpy()])
     uv = np.column_stack([df["u"].to_numpy(), df["v"].to_numpy()])
     err_gt = np.linalg.norm(_project(pts, R_gt, t_gt, intr) - uv, axis=1)
     # noise floor: RMS error under the true extrinsic of the pairs the labels call correct
-    centres = _object_centres(run, GroundTruth(cap / "labels.jsonl"), len(df))
+    centres = _object_centres(run, GroundTruth(cap / "labels.jsonl"), len(df_all))[use]
     correct = np.all(np.isfinite(centres), axis=1)  # the pairs the labels call correct
     floor = float(np.sqrt(np.mean(err_gt[correct] ** 2))) if correct.any() else float("nan")
     cv = {}
@@ -224,7 +227,9 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         "match_precision": s.precision if s else None,
         "match_recall": s.recall if s else None,
         "match_recall_uncut": s.recall_uncut if s else None,
-        "pairs": len(df),
+        "correspondence_precision": s.correspondence_precision if s else None,
+        "pairs": len(df_all),
+        "correspondences": len(df),
         "num_points": ext["num_points"],
         "num_inliers": ext["num_inliers"],
         "mare_px": ext["mare_px"],
@@ -266,15 +271,16 @@ def main(argv: list[str] | None = None) -> int:
         res = bench_seed(seed, args)
         results.append(res)
         print(json.dumps(res, indent=2), file=sys.stderr)
-    print("| seed | rot err (deg) | trans err (cm) | match P | match R (uncut boxes) | pairs | points | inliers | "
-          "MARE all/inl (px) | RMSRE all/inl (px) | floor (px) | OpenCV rot (deg) | time offset est/true (ms) | "
-          "wall (s) |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print("| seed | rot err (deg) | trans err (cm) | match P / R | correspondences P / R (uncut) | pairs | "
+          "correspondences | points | inliers | MARE all/inl (px) | RMSRE all/inl (px) | floor (px) | "
+          "OpenCV rot (deg) | time offset est/true (ms) | wall (s) |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in results:
         cvs = ", ".join(f"{k}: {v['rotation_error_deg']:.3f}" if v else f"{k}: fail" for k, v in r["opencv"].items())
         print(f"| {r['seed']} | {r['rotation_error_deg']:.3f} | {r['translation_error_cm']:.2f} | "
-              f"{r['match_precision']:.3f} | {r['match_recall']:.3f} ({r['match_recall_uncut']:.3f}) | "
-              f"{r['pairs']} | {r['num_points']} | "
+              f"{r['match_precision']:.3f} / {r['match_recall']:.3f} | "
+              f"{r['correspondence_precision']:.3f} / {r['match_recall_uncut']:.3f} | "
+              f"{r['pairs']} | {r['correspondences']} | {r['num_points']} | "
               f"{r['num_inliers']} | {r['mare_px']['all']:.2f}/{r['mare_px']['inliers']:.2f} | "
               f"{r['rmsre_px']['all']:.2f}/{r['rmsre_px']['inliers']:.2f} | {r['noise_floor_rms_px']:.2f} | {cvs} | "
               f"{r['time_offset']['estimated_ms']:+.1f}/{r['time_offset']['true_ms']:+.1f} | "

@@ -84,7 +84,7 @@ def bench_case(capture: Path | None, pairs_path: Path, args: argparse.Namespace)
     import numpy as np
 
     from radlog.calib.online import PoseEstimate, detect_changes
-    from radlog.calib.pairs_table import pairs_arrays, write_pairs
+    from radlog.calib.pairs_table import correspondence_rows, pairs_arrays, write_pairs
     from radlog.stages.calibrate import default_solve_config
     from radlog.vision.intrinsics import load_intrinsics
 
@@ -101,7 +101,9 @@ def bench_case(capture: Path | None, pairs_path: Path, args: argparse.Namespace)
         out_dir.mkdir(parents=True, exist_ok=True)
         write_pairs(out_dir / f"{name}.pairs.parquet", df)
     a = pairs_arrays(df)
-    keep = a.score >= args.min_score
+    keep = np.zeros(df.height, dtype=bool)
+    keep[correspondence_rows(df)] = True  # the solver's pairs: matches no border, nearer box or range limit cuts
+    keep &= a.score >= args.min_score
     t_ns, pts, uv = a.timestamp_ns[keep], a.points_radar[keep], a.uv_px[keep]
     track_ids = None
     if "camera_object_id" in df.columns and not args.no_tracks:

@@ -49,11 +49,12 @@ def main() -> None:
             elif msg.topic == Topic.RADAR_DETECTIONS:
                 detections[msg.log_time_ns] = np.array([[d.x, d.y, d.z] for d in m.detections], dtype=np.float64)
             elif msg.topic == Topic.CALIB_PAIRS:
+                used = [p for p in m.pairs if not p.cut_by]  # the correspondences
                 pts = np.array(
-                    [[p.radar_x, p.radar_y, p.radar_z if p.HasField("radar_z") else np.nan] for p in m.pairs],
+                    [[p.radar_x, p.radar_y, p.radar_z if p.HasField("radar_z") else np.nan] for p in used],
                     dtype=np.float64,
                 )
-                uv = np.array([[p.u, p.v] for p in m.pairs], dtype=np.float64)
+                uv = np.array([[p.u, p.v] for p in used], dtype=np.float64)
                 if len(pts):
                     pairs.append((timestamp_to_ns(m.timestamp), pts, uv))
     if intr is None or not images or not pairs:

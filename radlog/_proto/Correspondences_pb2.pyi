@@ -11,7 +11,7 @@ from typing import ClassVar as _ClassVar, Optional as _Optional, Union as _Union
 DESCRIPTOR: _descriptor.FileDescriptor
 
 class Correspondence(_message.Message):
-    __slots__ = ("radar_x", "radar_y", "radar_z", "u", "v", "score", "radar_time_ns", "camera_time_ns", "radar_object_id", "camera_object_id", "class_name", "range_m", "azimuth_rad", "elevation_rad", "radial_velocity_mps", "radar_vx_mps", "radar_vy_mps", "radar_vz_mps", "u_rate_px_per_s", "v_rate_px_per_s", "sigma_range_m", "sigma_azimuth_rad", "sigma_elevation_rad", "sigma_u_px", "sigma_v_px")
+    __slots__ = ("radar_x", "radar_y", "radar_z", "u", "v", "score", "radar_time_ns", "camera_time_ns", "radar_object_id", "camera_object_id", "class_name", "range_m", "azimuth_rad", "elevation_rad", "radial_velocity_mps", "radar_vx_mps", "radar_vy_mps", "radar_vz_mps", "u_rate_px_per_s", "v_rate_px_per_s", "sigma_range_m", "sigma_azimuth_rad", "sigma_elevation_rad", "sigma_u_px", "sigma_v_px", "cut_by")
     RADAR_X_FIELD_NUMBER: _ClassVar[int]
     RADAR_Y_FIELD_NUMBER: _ClassVar[int]
     RADAR_Z_FIELD_NUMBER: _ClassVar[int]
@@ -37,6 +37,7 @@ class Correspondence(_message.Message):
     SIGMA_ELEVATION_RAD_FIELD_NUMBER: _ClassVar[int]
     SIGMA_U_PX_FIELD_NUMBER: _ClassVar[int]
     SIGMA_V_PX_FIELD_NUMBER: _ClassVar[int]
+    CUT_BY_FIELD_NUMBER: _ClassVar[int]
     radar_x: float
     radar_y: float
     radar_z: float
@@ -62,7 +63,8 @@ class Correspondence(_message.Message):
     sigma_elevation_rad: float
     sigma_u_px: float
     sigma_v_px: float
-    def __init__(self, radar_x: _Optional[float] = ..., radar_y: _Optional[float] = ..., radar_z: _Optional[float] = ..., u: _Optional[float] = ..., v: _Optional[float] = ..., score: _Optional[float] = ..., radar_time_ns: _Optional[int] = ..., camera_time_ns: _Optional[int] = ..., radar_object_id: _Optional[int] = ..., camera_object_id: _Optional[int] = ..., class_name: _Optional[str] = ..., range_m: _Optional[float] = ..., azimuth_rad: _Optional[float] = ..., elevation_rad: _Optional[float] = ..., radial_velocity_mps: _Optional[float] = ..., radar_vx_mps: _Optional[float] = ..., radar_vy_mps: _Optional[float] = ..., radar_vz_mps: _Optional[float] = ..., u_rate_px_per_s: _Optional[float] = ..., v_rate_px_per_s: _Optional[float] = ..., sigma_range_m: _Optional[float] = ..., sigma_azimuth_rad: _Optional[float] = ..., sigma_elevation_rad: _Optional[float] = ..., sigma_u_px: _Optional[float] = ..., sigma_v_px: _Optional[float] = ...) -> None: ...
+    cut_by: str
+    def __init__(self, radar_x: _Optional[float] = ..., radar_y: _Optional[float] = ..., radar_z: _Optional[float] = ..., u: _Optional[float] = ..., v: _Optional[float] = ..., score: _Optional[float] = ..., radar_time_ns: _Optional[int] = ..., camera_time_ns: _Optional[int] = ..., radar_object_id: _Optional[int] = ..., camera_object_id: _Optional[int] = ..., class_name: _Optional[str] = ..., range_m: _Optional[float] = ..., azimuth_rad: _Optional[float] = ..., elevation_rad: _Optional[float] = ..., radial_velocity_mps: _Optional[float] = ..., radar_vx_mps: _Optional[float] = ..., radar_vy_mps: _Optional[float] = ..., radar_vz_mps: _Optional[float] = ..., u_rate_px_per_s: _Optional[float] = ..., v_rate_px_per_s: _Optional[float] = ..., sigma_range_m: _Optional[float] = ..., sigma_azimuth_rad: _Optional[float] = ..., sigma_elevation_rad: _Optional[float] = ..., sigma_u_px: _Optional[float] = ..., sigma_v_px: _Optional[float] = ..., cut_by: _Optional[str] = ...) -> None: ...
 
 class Correspondences(_message.Message):
     __slots__ = ("timestamp", "radar_frame_id", "camera_frame_id", "pairs")

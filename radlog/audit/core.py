@@ -124,7 +124,7 @@ class AuditRow:
     num_results: int | None = None
     """/calib/result messages in the log."""
     num_pairs: int | None = None
-    """Correspondences in /calib/pairs."""
+    """Correspondences in /calib/pairs (the pairs without a ``cut_by``)."""
     has_nominal: bool = False
     """The log has a camera↔radar /tf_static."""
     log_start_ns: int | None = None
@@ -287,7 +287,7 @@ def _audit_mcap(row: AuditRow, path: str, config: AuditConfig) -> tuple[tuple[np
     row.log_start_ns, row.log_end_ns = facts.first_ns, facts.last_ns
     if facts.first_ns is not None and facts.last_ns is not None:
         row.log_duration_s = (facts.last_ns - facts.first_ns) * 1e-9
-    row.num_pairs = sum(len(m.pairs) for m in facts.pairs) if facts.pairs else None
+    row.num_pairs = sum(1 for m in facts.pairs for p in m.pairs if not p.cut_by) if facts.pairs else None
     pose = _fill_from_result(row, facts.results)
     if pose is None and facts.pairs and config.solve_pairs:
         if facts.intrinsics is None:
@@ -325,7 +325,7 @@ def _audit_capture(row: AuditRow, path: Path, config: AuditConfig) -> tuple[tupl
     pose = _fill_from_solution(row, run.outcome.solution, "calibrate")
     row.log_start_ns, row.log_end_ns = (int(v) for v in run.outcome.span_ns)
     row.log_duration_s = (row.log_end_ns - row.log_start_ns) * 1e-9
-    row.num_pairs = int(run.outcome.num_table_rows)
+    row.num_pairs = int(run.match.correspondences_out)
     return pose, None
 
 

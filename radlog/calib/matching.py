@@ -75,13 +75,18 @@ class MatchConfig:
     held-out parking-lot minute, 7 raised recall 0.698 -> 0.711 and lowered precision 0.885 -> 0.864."""
     border_margin_px: float = 2.0
     """A box within this many px of the image border is cut by it: its centre is not the image of the object's
-    centre, so it yields no correspondence (it is still tracked and matched).  Negative: keep every box."""
+    centre, so it yields no correspondence (it is still tracked and matched: its pair has ``cut_by`` set), and the
+    bearing cue only bounds the object's bearing on the cut side.  Negative: keep every box."""
     occlusion_max_overlap: float = 0.3
     """A box whose area is covered by more than this fraction by a nearer box (one whose bottom edge lies lower in
     the image: on a ground plane seen from above, the nearer object) shows only the part left visible, and its
     centre is not the image of the object's centre: like a cut box, it yields no correspondence (it is still
     tracked and matched).  1: keep every box.  On the 8 held-out parking-lot minutes (0.3, set before they were
     run), precision 0.966-0.993 -> 0.988-0.997 and the mean rotation error 0.41 -> 0.35 deg."""
+    cut_pairs: bool = True
+    """Write the matches that yield no correspondence (a cut box or radar extent) to /calib/pairs too, with
+    their ``cut_by`` reason: the matcher's identity decision for every object seen on both sides (for audits and
+    fusion); the solver leaves them out.  False: only correspondences."""
     radar_range_margin_bins: int = 1
     """A radar detection whose extent reaches within this many bins of the cube's last range bin is cut by the
     radar's range limit: its point is nearer than the object's centre, so, like a cut box, it yields no
@@ -464,14 +469,31 @@ class BearingOffset:
 
 
 def bearing_gate(
-    azimuth_rad: FloatArray, bearing_rad: FloatArray, offset_rad: float | None, sigma_rad: float
+    azimuth_rad: FloatArray,
+    bearing_rad: FloatArray,
+    offset_rad: float | None,
+    sigma_rad: float,
+    *,
+    open_left: npt.NDArray[np.bool_] | None = None,
+    open_right: npt.NDArray[np.bool_] | None = None,
 ) -> FloatArray:
-    """Likelihood factor ``[N, M]`` in (0, 1]: ``exp(-½((az_i - bearing_j - offset)/σ)²)``; all 1 when unknown."""
+    """Likelihood factor ``[N, M]`` in (0, 1]: ``exp(-½(r_ij/σ)²)`` with ``r_ij = az_i - bearing_j - offset``; all
+    1 when the offset is unknown.
+
+    ``open_left`` / ``open_right`` ``[M]``: boxes the image border cuts on that side.  Such a box shows only part
+    of its object, whose centre lies further out than the visible centre, so ``r`` on that side is not
+    penalised (a box cut on the left: ``r < 0``, the object further left, counts as 0).
+    """
     az = np.asarray(azimuth_rad, dtype=np.float64).reshape(-1)
     br = np.asarray(bearing_rad, dtype=np.float64).reshape(-1)
     if offset_rad is None:
         return np.ones((az.size, br.size))
-    r = (az[:, None] - br[None, :] - offset_rad) / sigma_rad
+    r = az[:, None] - br[None, :] - offset_rad
+    if open_left is not None:
+        r = np.where(np.asarray(open_left, dtype=bool).reshape(1, -1) & (r < 0), 0.0, r)
+    if open_right is not None:
+        r = np.where(np.asarray(open_right, dtype=bool).reshape(1, -1) & (r > 0), 0.0, r)
+    r = r / sigma_rad
     return np.exp(-0.5 * np.minimum(r * r, 200.0))
 
 

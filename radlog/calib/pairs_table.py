@@ -14,7 +14,13 @@ column                    dtype     meaning
 Optional columns (null where unknown): ``radar_time_ns``, ``camera_time_ns``, ``radar_object_id``,
 ``camera_object_id`` (int64), ``class_name`` (str), ``range_m``, ``azimuth_rad``, ``elevation_rad``,
 ``radial_velocity_mps``, ``radar_vx_mps``, ``radar_vy_mps``, ``radar_vz_mps``, ``u_rate_px_per_s``,
-``v_rate_px_per_s`` (float64; the motion columns feed the time-offset estimate).  Other columns are kept as they are.
+``v_rate_px_per_s`` (float64; the motion columns feed the time-offset estimate), ``sigma_*`` (float64, the pair's own
+1σ), ``cut_by`` (str: why the match yields no correspondence — ``image_border``, ``nearer_box``, ``range_limit``,
+joined by ``,``; null for a correspondence).  Other columns are kept as they are.
+
+Rows with a ``cut_by`` are the matcher's identity decisions for objects whose box or radar extent is cut: they
+say which radar object is which image object (for audits and fusion), but their two points are not one physical
+point, and the solver leaves them out (:func:`correspondence_rows`).
 
 A ``radlog.Correspondences`` message holds one frame's pairs; :func:`pairs_from_messages` and
 :func:`pairs_to_messages` convert losslessly between the two (a null ``radar_z`` is an absent field).
@@ -72,7 +78,14 @@ OPTIONAL_COLUMNS: dict[str, str] = {
     "sigma_elevation_rad": "float",
     "sigma_u_px": "float",
     "sigma_v_px": "float",
+    "cut_by": "str",
 }
+
+#: ``cut_by`` values: the box touches the image border; a nearer box hides part of it; the radar cube's last range
+#: bin cuts the object.
+CUT_IMAGE_BORDER = "image_border"
+CUT_NEARER_BOX = "nearer_box"
+CUT_RANGE_LIMIT = "range_limit"
 
 #: Columns that, all present and non-null, give each pair's radar-frame velocity (m/s).
 RADAR_VELOCITY_COLUMNS = ("radar_vx_mps", "radar_vy_mps", "radar_vz_mps")
@@ -227,6 +240,15 @@ def pairs_arrays(df: pl.DataFrame) -> PairsArrays:
     )
 
 
+def correspondence_rows(df: pl.DataFrame) -> IntArray:
+    """``[K]`` row indices of a validated table's correspondences: the rows without a ``cut_by`` (all rows when
+    the table has no such column)."""
+    if "cut_by" not in df.columns:
+        return np.arange(df.height, dtype=np.int64)
+    cut = df["cut_by"].fill_null("").to_numpy().astype(str)
+    return np.flatnonzero(cut == "").astype(np.int64)
+
+
 def _sigma_columns(df: pl.DataFrame) -> FloatArray | None:
     """``[N, 5]`` of :data:`SIGMA_COLUMNS` (NaN for a missing column or a null or non-positive entry), or None."""
     if not any(n in df.columns for n in SIGMA_COLUMNS):
@@ -270,8 +292,8 @@ def pairs_from_messages(messages: Iterable[Any], source: str = "/calib/pairs") -
             for f in _MSG_FIELDS:
                 if f in ("radar_x", "radar_y", "u", "v", "score"):
                     cols[f].append(getattr(pair, f))
-                elif f == "class_name":
-                    cols[f].append(pair.class_name or None)
+                elif f in ("class_name", "cut_by"):
+                    cols[f].append(getattr(pair, f) or None)
                 else:
                     cols[f].append(getattr(pair, f) if pair.HasField(f) else None)
     schema: dict[str, Any] = {"timestamp_ns": pl.Int64}
@@ -312,12 +334,16 @@ def pairs_to_messages(df: pl.DataFrame, *, radar_frame_id: str = "radar", camera
 
 
 __all__ = [
+    "CUT_IMAGE_BORDER",
+    "CUT_NEARER_BOX",
+    "CUT_RANGE_LIMIT",
     "IMAGE_MOTION_COLUMNS",
     "OPTIONAL_COLUMNS",
     "RADAR_VELOCITY_COLUMNS",
     "REQUIRED_COLUMNS",
     "SIGMA_COLUMNS",
     "PairsArrays",
+    "correspondence_rows",
     "pairs_arrays",
     "pairs_from_messages",
     "pairs_to_messages",

@@ -4,18 +4,19 @@ What the recording holds (entity paths; every time on the ``log_time`` timeline,
 
 * ``world`` — the radar frame (x right, y forward, z up);
   ``world/radar/detections`` (/radar/detections as 3D points, coloured by score),
-  ``world/radar/points`` (/radar/points), ``world/radar/pairs`` (the radar side of /calib/pairs);
+  ``world/radar/points`` (/radar/points), ``world/radar/pairs`` (the radar side of /calib/pairs: the
+  correspondences magenta, the matches cut by the image border, a nearer box or the range limit grey);
 * ``world/camera`` — the camera pose from the estimated extrinsic (/calib/result or /calib/extrinsic; the
   nominal /tf_static where there is no estimate), with ``world/camera/image`` the pinhole (frustum in 3D) and
   the camera images (/camera/image), and on top of them:
   ``…/image/radar_estimated`` and ``…/image/radar_nominal`` (the radar detections projected through the estimated
   and the nominal extrinsic), ``…/image/detections`` (/camera/detections boxes), ``…/image/pairs`` (a line from each
-  matched pixel to its projected radar point), ``…/image/trajectory_image`` and ``…/image/trajectory_radar``
+  corresponding pixel to its projected radar point), ``…/image/trajectory_image`` and ``…/image/trajectory_radar``
   (accumulated tracks of the matched pixels and of their projected radar points: the paper's Fig. 4);
 * ``radar/range_azimuth`` — the /radar/range_azimuth heatmap;
 * ``plots/extrinsic/*`` — misalignment angles (deg, :func:`radlog.export.views.mount_angles_deg`) and translation
   (cm) of each estimate, and of the nominal for comparison; ``plots/residuals/*`` — MARE/RMSRE of each estimate and
-  the mean pixel error of each frame's pairs; ``plots/nominal_difference/*``.
+  the mean pixel error of each frame's correspondences; ``plots/nominal_difference/*``.
 
 A channel that fails to export (undecodable message, unknown encoding) is a warning on stderr and is skipped
 from then on; the rest still exports.  The .rrd is written to a temporary file beside the target and renamed
@@ -70,6 +71,7 @@ _ORANGE = (255, 150, 30)
 _CYAN = (40, 200, 255)
 _MAGENTA = (230, 60, 230)
 _YELLOW = (250, 230, 40)
+_GREY = (150, 150, 150)
 
 
 @dataclass(frozen=True)
@@ -374,17 +376,20 @@ class _Drawer:
             [[p.radar_x, p.radar_y, p.radar_z if p.HasField("radar_z") else np.nan] for p in pairs], dtype=np.float64
         ).reshape(-1, 3)
         uv = np.array([[p.u, p.v] for p in pairs], dtype=np.float64).reshape(-1, 2)
+        used = np.array([not p.cut_by for p in pairs], dtype=bool)  # correspondences; the others are cut matches
+        colors = np.where(used[:, None], np.array(_MAGENTA, np.uint8), np.array(_GREY, np.uint8)).astype(np.uint8)
         self.pair_frame += 1
         keys = [_pair_key(p, self.pair_frame, i) for i, p in enumerate(pairs)]
         self.rec.log(
             "world/radar/pairs",
-            rr.Points3D(np.where(np.isfinite(xyz), xyz, 0.0), colors=[_MAGENTA], radii=0.2),
+            rr.Points3D(np.where(np.isfinite(xyz), xyz, 0.0), colors=colors.reshape(-1, 3), radii=0.2),
         )
-        self.rec.log("world/camera/image/pairs_pixel", rr.Points2D(uv, colors=[_MAGENTA], radii=4.0))
+        self.rec.log("world/camera/image/pairs_pixel", rr.Points2D(uv, colors=colors.reshape(-1, 3), radii=4.0))
         self.traj_image.add(keys, uv)
         ext = self.ctx.estimate_at(message.log_time_ns)
         if ext is not None and self.ctx.intrinsics is not None and len(pairs):
             proj, ok = project_radar_px(xyz, ext.R, ext.t_m, self.ctx.intrinsics)
+            ok &= used  # lines and residuals: the correspondences only
             strips = [np.stack([uv[i], proj[i]]) for i in np.flatnonzero(ok)]
             self.rec.log("world/camera/image/pairs", rr.LineStrips2D(strips, colors=[_MAGENTA], radii=1.5))
             self.traj_radar.add([k for k, o in zip(keys, ok, strict=True) if o], proj[ok])

@@ -191,6 +191,24 @@ def decode_image_detections(msg: Any, log_time_ns: int) -> tuple[int, FloatArray
 FrameHook = Callable[[RadarFrame, ImageFrame, FloatArray], None]
 
 
+class EmittedPairs(NamedTuple):
+    """One frame's matches as written to /calib/pairs (for scoring and benchmarks)."""
+
+    frame: RadarFrame
+    image: ImageFrame
+    rows: npt.NDArray[np.int64]
+    """``[K]`` radar detections (rows of the frame)."""
+    cols: npt.NDArray[np.int64]
+    """``[K]`` boxes (columns of the image)."""
+    cut_by: tuple[str, ...]
+    """``[K]`` why each match yields no correspondence (:meth:`MatchEngine.cut_reasons`); empty for a correspondence."""
+
+    @property
+    def usable(self) -> npt.NDArray[np.bool_]:
+        """``[K]`` the matches that are correspondences."""
+        return np.array([not c for c in self.cut_by], dtype=bool)
+
+
 class _Assigned(NamedTuple):
     """One radar frame's assignments, waiting for the votes of the frames after it."""
 
@@ -243,8 +261,10 @@ class MatchEngine:
         self.pairs_out = 0
         self.messages: list[Any] = []
         """The /calib/pairs messages written (for the pairs table)."""
-        self.emitted: list[tuple[RadarFrame, ImageFrame, npt.NDArray[np.int64], npt.NDArray[np.int64]]] = []
-        """Per frame with pairs: (radar frame, image, radar rows, box columns) — for scoring."""
+        self.correspondences_out = 0
+        """Of ``pairs_out``, the pairs that are correspondences (no ``cut_by``)."""
+        self.emitted: list[EmittedPairs] = []
+        """Per frame with pairs: what was written — for scoring."""
         self.keep_emitted = False
 
     # --- StageProcessor
@@ -329,12 +349,18 @@ class MatchEngine:
         if margin < 0 or not width or not height:
             return np.zeros(boxes_px.shape[0], dtype=bool)
         b = boxes_px.reshape(-1, 4)
-        return (
-            (b[:, 0] <= margin)
-            | (b[:, 1] <= margin)
-            | (b[:, 2] >= width - 1 - margin)
-            | (b[:, 3] >= height - 1 - margin)
-        )
+        left, right = self.border_sides(b)
+        return left | right | (b[:, 1] <= margin) | (b[:, 3] >= height - 1 - margin)
+
+    def border_sides(self, boxes_px: FloatArray) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+        """``([K], [K])`` boxes ``[K, 4]`` within ``border_margin_px`` of the image's left, and right, border."""
+        margin = self.config.match.border_margin_px
+        width = getattr(self.intrinsics, "width", 0)
+        b = boxes_px.reshape(-1, 4)
+        if margin < 0 or not width:
+            none = np.zeros(b.shape[0], dtype=bool)
+            return none, none.copy()
+        return b[:, 0] <= margin, b[:, 2] >= width - 1 - margin
 
     def cut(self, boxes_px: FloatArray) -> npt.NDArray[np.bool_]:
         """``[K]`` boxes ``[K, 4]`` of one image that yield no correspondence: cut by the image border
@@ -354,22 +380,41 @@ class MatchEngine:
             return np.zeros(n, dtype=bool)
         return np.asarray(frame.range_bin_max >= frame.range_bins - 1 - margin, dtype=bool)
 
+    def cut_reasons(
+        self, frame: RadarFrame, image: ImageFrame, rows: npt.NDArray[np.int64], cols: npt.NDArray[np.int64]
+    ) -> tuple[str, ...]:
+        """``[K]`` for each match (radar row, box column): why it yields no correspondence — the pairs table's
+        ``cut_by`` values (:data:`~radlog.calib.pairs_table.CUT_IMAGE_BORDER`, ``CUT_NEARER_BOX``,
+        ``CUT_RANGE_LIMIT``) joined by ``,`` — or ``""`` for a correspondence.  Occlusion looks at every box of the
+        image (a nearer box may be unassigned)."""
+        from radlog.calib.pairs_table import CUT_IMAGE_BORDER, CUT_NEARER_BOX, CUT_RANGE_LIMIT
+
+        border = self.cut_by_border(image.boxes_px)[cols]
+        hidden = occluded_boxes(image.boxes_px, self.config.match.occlusion_max_overlap)[cols]
+        ranged = self.radar_cut(frame)[rows]
+        out: list[str] = []
+        for b, h, r in zip(border, hidden, ranged, strict=True):
+            out.append(",".join(n for n, f in ((CUT_IMAGE_BORDER, b), (CUT_NEARER_BOX, h), (CUT_RANGE_LIMIT, r)) if f))
+        return tuple(out)
+
     def _decide(self, entry: _Assigned | None) -> OutMessage | None:
         """The /calib/pairs message of a frame's assignments that the window's votes confirm (None: none)."""
         if entry is None:
             return None
         ok = self.voter.confirmed(entry.camera_tracks, entry.xy_m, entry.frame.t_ns * 1e-9)
-        ok &= ~self.cut(entry.image.boxes_px)[entry.cols]  # the whole image: a nearer box may be unassigned
-        ok &= ~self.radar_cut(entry.frame)[entry.rows]
         rows, cols = entry.rows[ok], entry.cols[ok]
+        frame, image = entry.frame, entry.image
+        cut_by = self.cut_reasons(frame, image, rows, cols)
+        if not self.config.match.cut_pairs:
+            use = np.array([not c for c in cut_by], dtype=bool)
+            rows, cols, cut_by = rows[use], cols[use], tuple(c for c in cut_by if not c)
         if rows.size == 0:
             return None
-        frame, image = entry.frame, entry.image
         if self.keep_emitted:
-            self.emitted.append((frame, image, rows, cols))
+            self.emitted.append(EmittedPairs(frame, image, rows, cols, cut_by))
         return OutMessage(
             Topic.CALIB_PAIRS,
-            self._pairs_message(frame, image, rows, cols, entry.prob, entry.target_ns),
+            self._pairs_message(frame, image, rows, cols, entry.prob, entry.target_ns, cut_by),
             frame.log_time_ns,
         )
 
@@ -407,7 +452,15 @@ class MatchEngine:
         prob = self.model.probability(feats)
         bearing = box_bearing_rad(image.boxes_px, fx, cx)
         self.bearing.add(frame.azimuth_rad[:, None] - bearing[None, :], prob)
-        prob = prob * bearing_gate(frame.azimuth_rad, bearing, self.bearing.offset_rad, mc.bearing_sigma_rad)
+        left, right = self.border_sides(image.boxes_px)
+        prob = prob * bearing_gate(
+            frame.azimuth_rad,
+            bearing,
+            self.bearing.offset_rad,
+            mc.bearing_sigma_rad,
+            open_left=left,
+            open_right=right,
+        )
         rows, cols = assign(prob, mc.threshold)
         entry = _Assigned(frame, image, rows, cols, prob, target_ns, image.tracks.track_id[cols], frame.xyz_m[rows, :2])
         return self._vote(entry, frame.t_ns)
@@ -420,6 +473,7 @@ class MatchEngine:
         cols: npt.NDArray[np.int64],
         prob: FloatArray,
         target_ns: int,
+        cut_by: tuple[str, ...],
     ) -> Any:
         from radlog._proto.Correspondences_pb2 import Correspondences
         from radlog.logio.timeconv import ns_to_timestamp
@@ -457,7 +511,9 @@ class MatchEngine:
                 p.sigma_elevation_rad = float(pp.sigma_elevation_rad[k])
             p.sigma_u_px = float(pp.sigma_u_px[k])
             p.sigma_v_px = float(pp.sigma_v_px[k])
+            p.cut_by = cut_by[k]
         self.pairs_out += len(msg.pairs)
+        self.correspondences_out += sum(1 for c in cut_by if not c)
         self.messages.append(msg)
         return msg
 
@@ -530,27 +586,40 @@ class GroundTruth:
 
 
 class MatchScore(NamedTuple):
-    """Matching precision and recall against labels."""
+    """Matching precision and recall against labels.
+
+    The match (identity) figures count every pair written, cut or not: which radar object is which image object.
+    The correspondence figures count the pairs the solver uses (no ``cut_by``).
+    """
 
     pairs: int
-    """Correspondences emitted."""
+    """Matches written (pairs, cut or not)."""
     correct: int
     """Of them, the same labelled object on both sides."""
     matchable: int
     """Object instances (per paired frame) with both a radar detection and a box."""
     recalled: int
-    """Matchable instances with a correct correspondence."""
+    """Matchable instances with a correct match."""
     matchable_uncut: int = 0
     """Of the matchable instances, those whose box is not cut — neither by the image border nor, in part, by a
     nearer box — and whose radar detection is not cut by the range limit (the only ones that can yield a
     correspondence: ``border_margin_px``, ``occlusion_max_overlap``, ``radar_range_margin_bins``)."""
     recalled_uncut: int = 0
     """Of those, the ones with a correct correspondence."""
+    correspondences: int = 0
+    """Of the pairs, the correspondences (no ``cut_by``)."""
+    correct_correspondences: int = 0
+    """Of those, the correct ones."""
 
     @property
     def precision(self) -> float:
         """correct / pairs (NaN without pairs)."""
         return self.correct / self.pairs if self.pairs else math.nan
+
+    @property
+    def correspondence_precision(self) -> float:
+        """correct_correspondences / correspondences (NaN without any)."""
+        return self.correct_correspondences / self.correspondences if self.correspondences else math.nan
 
     @property
     def recall(self) -> float:
@@ -595,21 +664,29 @@ class MatchScorer:
         self._uncut.update((frame.frame_index, int(o)) for o in uncut)
         self._frames[(frame.frame_index, image.t_ns)] = (rid, cid)
 
-    def score(self, emitted: list[tuple[RadarFrame, ImageFrame, Any, Any]]) -> MatchScore:
+    def score(self, emitted: list[EmittedPairs]) -> MatchScore:
         """Score the engine's emitted pairs."""
-        pairs = correct = 0
+        pairs = correct = used = used_correct = 0
         recalled: set[tuple[int, int]] = set()
-        for frame, image, rows, cols in emitted:
+        recalled_used: set[tuple[int, int]] = set()
+        for e in emitted:
+            frame, image = e.frame, e.image
             rid, cid = self._frames.get((frame.frame_index, image.t_ns), (None, None))
             if rid is None or cid is None:
                 rid, cid = self.truth.radar_ids(frame), self.truth.camera_ids(image)
-            for r, c in zip(rows, cols, strict=True):
+            for r, c, usable in zip(e.rows, e.cols, e.usable, strict=True):
                 pairs += 1
+                used += int(usable)
                 if rid[r] >= 0 and rid[r] == cid[c]:
                     correct += 1
+                    used_correct += int(usable)
                     recalled.add((frame.frame_index, int(rid[r])))
-        uncut = len(recalled & self._uncut)
-        return MatchScore(pairs, correct, self.matchable, len(recalled), self.matchable_uncut, uncut)
+                    if usable:
+                        recalled_used.add((frame.frame_index, int(rid[r])))
+        uncut = len(recalled_used & self._uncut)
+        return MatchScore(
+            pairs, correct, self.matchable, len(recalled), self.matchable_uncut, uncut, used, used_correct
+        )
 
 
 def find_labels(input_path: str, labels: str | None) -> Path | None:
@@ -654,7 +731,7 @@ def write_table(engine: MatchEngine, path: str) -> int:
     from radlog.calib.pairs_table import pairs_from_messages, write_pairs
 
     if not engine.pairs_out:
-        raise InputError(f"{path}: no correspondences to write (no confirmed matches)")
+        raise InputError(f"{path}: no pairs to write (no confirmed matches)")
     df = pairs_from_messages(engine.messages)
     write_pairs(path, df)
     return df.height
@@ -705,14 +782,17 @@ def format_summary(run: MatchRun, labels_note: str | None = None) -> str:
     e = run.engine
     lines = [
         f"match: {e.radar_frames} radar frames, {e.paired_frames} paired with an image, "
-        f"{e.pairs_out} correspondences in {len(e.messages)} frames"
+        f"{e.pairs_out} pairs in {len(e.messages)} frames, {e.correspondences_out} of them correspondences "
+        f"({e.pairs_out - e.correspondences_out} matches cut by the image border, a nearer box or the range limit)"
     ]
     if run.score is not None:
         s = run.score
         lines.append(
             f"match vs labels{f' ({labels_note})' if labels_note else ''}: precision {s.precision:.3f} "
-            f"({s.correct}/{s.pairs}), recall {s.recall:.3f} ({s.recalled}/{s.matchable} matchable object-frames; "
-            f"{s.recall_uncut:.3f} of the {s.matchable_uncut} whose box neither the border nor a nearer box cuts)"
+            f"({s.correct}/{s.pairs}), recall {s.recall:.3f} ({s.recalled}/{s.matchable} matchable object-frames); "
+            f"correspondences: precision {s.correspondence_precision:.3f} "
+            f"({s.correct_correspondences}/{s.correspondences}), recall {s.recall_uncut:.3f} "
+            f"({s.recalled_uncut}/{s.matchable_uncut} object-frames that no border, nearer box or range limit cuts)"
         )
     return "\n".join(lines)
 
@@ -724,6 +804,7 @@ def print_summary(run: MatchRun, labels_note: str | None = None) -> None:
 
 __all__ = [
     "SPEC",
+    "EmittedPairs",
     "GroundTruth",
     "ImageFrame",
     "MatchEngine",

@@ -124,11 +124,21 @@ def solve_table(
     nominal reference without a nominal extrinsic), :class:`CalibrationError` /
     :class:`~radlog.errors.DegenerateGeometryError` when no estimate can be reached.
     """
-    from radlog.calib.pairs_table import IMAGE_MOTION_COLUMNS, RADAR_VELOCITY_COLUMNS, pairs_arrays
+    from radlog.calib.pairs_table import (
+        IMAGE_MOTION_COLUMNS,
+        RADAR_VELOCITY_COLUMNS,
+        correspondence_rows,
+        pairs_arrays,
+    )
 
     config.validate()
     arrays = pairs_arrays(df)
-    keep = np.flatnonzero(arrays.score >= config.min_score).astype(np.int64)
+    usable = correspondence_rows(df)  # matches whose box or radar extent is cut are no correspondences
+    if usable.size == 0:
+        raise CalibrationError(
+            f"{source}: none of the {df.height} pairs is a correspondence (every match is cut: column cut_by)"
+        )
+    keep = usable[arrays.score[usable] >= config.min_score]
     if keep.size == 0:
         raise CalibrationError(f"{source}: no pair has a score >= {config.min_score:g}")
     vr = vp = None

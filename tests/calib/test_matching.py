@@ -140,6 +140,20 @@ def test_bearing_offset_is_the_weighted_mode_and_gate() -> None:
     assert g[0, 1] < 1e-6
 
 
+def test_bearing_gate_is_one_sided_for_boxes_the_border_cuts() -> None:
+    """A box cut on the left shows its object's right part: a radar azimuth left of the visible centre is not
+    penalised, one right of it is, as for any box; mirrored for a box cut on the right."""
+    az = np.array([-0.2, 0.2])  # rad: left, right of every box's visible centre (bearing 0)
+    br = np.zeros(3)
+    left, right = np.array([True, False, False]), np.array([False, True, False])
+    g = bearing_gate(az, br, 0.0, 0.05, open_left=left, open_right=right)
+    plain = bearing_gate(az, br, 0.0, 0.05)
+    assert g[0, 0] == 1.0 and g[1, 0] == pytest.approx(plain[1, 0])  # cut on the left
+    assert g[1, 1] == 1.0 and g[0, 1] == pytest.approx(plain[0, 1])  # cut on the right
+    np.testing.assert_array_equal(g[:, 2], plain[:, 2])  # not cut
+    assert plain[0, 0] < 1e-3
+
+
 def test_box_bearing() -> None:
     boxes = np.array([[590.0, 0, 610, 10], [1090, 0, 1110, 10]])
     np.testing.assert_allclose(box_bearing_rad(boxes, 1000.0, 600.0), [0.0, math.atan(0.5)])

@@ -10,6 +10,7 @@ import polars as pl
 import pytest
 
 from radlog.calib.pairs_table import (
+    correspondence_rows,
     pairs_arrays,
     pairs_from_messages,
     pairs_to_messages,
@@ -59,6 +60,19 @@ def test_message_round_trip_is_lossless() -> None:
     assert msgs[0].pairs[0].HasField("radar_z")
     back = pairs_from_messages(msgs)
     assert back.select(df.columns).equals(df)
+
+
+def test_cut_matches_round_trip_and_are_no_correspondences() -> None:
+    """``cut_by`` survives the message round trip (an empty field is a null), and only the rows without one are
+    correspondences; a table without the column is all correspondences."""
+    df = validate_pairs(
+        _table().with_columns(pl.Series("cut_by", [None, "image_border", None, "nearer_box,range_limit", None, None]))
+    )
+    back = pairs_from_messages(pairs_to_messages(df))
+    assert back["cut_by"].to_list() == df["cut_by"].to_list()
+    np.testing.assert_array_equal(correspondence_rows(back), [0, 2, 4, 5])
+    np.testing.assert_array_equal(correspondence_rows(validate_pairs(_table())), np.arange(6))
+    assert "cut_by" not in pairs_from_messages(pairs_to_messages(validate_pairs(_table()))).columns
 
 
 def test_nan_z_reads_as_null_and_ints_cast_to_float() -> None:

@@ -126,7 +126,9 @@ def test_lookahead_recalls_the_first_frames_of_a_track(weights: Path, tmp_path: 
         MatchConfig(window_frames=5, lookahead_frames=5).validate()
 
 
-def test_boxes_cut_by_the_image_border_make_no_pairs(weights: Path, tmp_path: Path) -> None:
+def test_boxes_cut_by_the_image_border_make_no_correspondences(weights: Path, tmp_path: Path) -> None:
+    """A match whose box the border cuts is written with cut_by 'image_border' (no correspondence); with
+    cut_pairs False only the correspondences are written, the same ones."""
     from radlog.calib.matching import MatchConfig
 
     log = write_synthetic_log(tmp_path / "det.mcap", seed=7)
@@ -137,15 +139,31 @@ def test_boxes_cut_by_the_image_border_make_no_pairs(weights: Path, tmp_path: Pa
         quiet=True,
     )
     cut = run_match(
-        MatchStageConfig(match=MatchConfig(border_margin_px=340), weights=str(weights)),
+        MatchStageConfig(match=MatchConfig(border_margin_px=310), weights=str(weights)),
         str(log),
         str(tmp_path / "b.mcap"),
         quiet=True,
     )
-    assert keep.engine.pairs_out > cut.engine.pairs_out
+    only = run_match(
+        MatchStageConfig(match=MatchConfig(border_margin_px=310, cut_pairs=False), weights=str(weights)),
+        str(log),
+        str(tmp_path / "c.mcap"),
+        quiet=True,
+    )
+    assert not any("image_border" in p.cut_by for m in _pairs(tmp_path / "a.mcap") for p in m.pairs)
+    assert keep.engine.correspondences_out > cut.engine.correspondences_out > 0
+    assert cut.engine.pairs_out > cut.engine.correspondences_out
+    used = []
     for msg in _pairs(tmp_path / "b.mcap"):
-        for pair in msg.pairs:  # no box within 340 px of the border: the box centres lie further in
-            assert pair.u > 340 and pair.v > 340
+        for pair in msg.pairs:
+            reasons = set(pair.cut_by.split(",")) - {""}
+            assert reasons <= {"image_border", "nearer_box", "range_limit"}
+            if "image_border" not in reasons:  # no box within 310 px of the border: the box centres lie further in
+                assert pair.u > 310 and pair.v > 310
+            if not reasons:
+                used.append((pair.u, pair.v, pair.radar_x))
+    assert only.engine.pairs_out == only.engine.correspondences_out == cut.engine.correspondences_out
+    assert [(p.u, p.v, p.radar_x) for m in _pairs(tmp_path / "c.mcap") for p in m.pairs] == used
 
 
 def test_match_cli_and_labels_option(weights: Path, tmp_path: Path) -> None:
@@ -215,7 +233,10 @@ def test_recall_counts_boxes_cut_by_the_border_apart(weights: Path, tmp_path: Pa
     keep_all, default, cut_all = scores[-1.0], scores[2.0], scores[1e6]
     assert (keep_all.matchable_uncut, keep_all.recalled_uncut) == (keep_all.matchable, keep_all.recalled)
     assert default.matchable_uncut <= default.matchable and default.recalled_uncut <= default.recalled
-    assert cut_all.pairs == 0 and cut_all.matchable_uncut == 0 and cut_all.matchable == keep_all.matchable
+    assert cut_all.correspondences == 0 and cut_all.matchable_uncut == 0 and cut_all.matchable == keep_all.matchable
+    assert keep_all.correspondences == keep_all.pairs and default.correspondences <= default.pairs
+    # the match figures count every written pair, cut or not
+    assert cut_all.pairs > 0 and cut_all.recalled > 0
 
 
 def test_boxes_a_nearer_box_hides_yield_no_pairs(tmp_path: Path, weights: Path) -> None:
@@ -233,10 +254,13 @@ def test_boxes_a_nearer_box_hides_yield_no_pairs(tmp_path: Path, weights: Path) 
     keep, strict = runs[1.0].score, runs[0.0].score
     assert keep is not None and strict is not None
     assert (keep.matchable_uncut, keep.matchable) == (keep.matchable, strict.matchable)
-    assert strict.matchable_uncut < strict.matchable and 0 < strict.pairs < keep.pairs
-    # no emitted pair of the strict run has a box that a nearer box of its image overlaps
-    for _frame, image, _rows, cols in runs[0.0].engine.emitted:
-        assert not occluded_boxes(image.boxes_px, 0.0)[cols].any()
+    assert strict.matchable_uncut < strict.matchable and 0 < strict.correspondences < keep.correspondences
+    # no correspondence of the strict run has a box that a nearer box of its image overlaps; the matches that
+    # have one say so
+    for e in runs[0.0].engine.emitted:
+        hidden = occluded_boxes(e.image.boxes_px, 0.0)[e.cols]
+        assert not hidden[e.usable].any()
+        assert all(("nearer_box" in c.split(",")) == h for c, h in zip(e.cut_by, hidden, strict=True))
 
 
 def test_detections_the_range_limit_cuts_yield_no_pairs(tmp_path: Path, weights: Path) -> None:

@@ -323,6 +323,36 @@ def test_degenerate_correspondences_exit_1_and_write_nothing(files: dict[str, Pa
     _no_outputs(files["dir"])
 
 
+def test_matches_cut_by_the_border_or_a_nearer_box_are_left_out(files: dict[str, Path], stream: Any) -> None:
+    """Rows with a ``cut_by`` (matches that are no correspondences) do not reach the solver: a table with such rows
+    interleaved — their pixels far off — gives the solve of the table without them, and its inlier indices (rows of
+    the whole table) name no cut row; a table of cut rows only exits 1 with the reason."""
+    from radlog.stages.solve import SolveStageConfig, solve_table
+
+    d = validate_pairs(stream.table)
+    cut = d.with_columns(u=pl.col("u") + 300.0, cut_by=pl.lit("image_border"))
+    mixed = pl.concat([d.with_columns(cut_by=pl.lit(None, dtype=pl.String)), cut]).sort(
+        "timestamp_ns", maintain_order=True
+    )
+    is_cut = mixed["cut_by"].is_not_null().to_numpy()
+    assert is_cut.sum() == d.height
+    config = SolveStageConfig()
+    config = dataclasses.replace(config, solver=dataclasses.replace(config.solver, sampling="all", radar_noise=NOISE))
+    alone = solve_table(d, stream.intrinsics, config)
+    with_cut = solve_table(validate_pairs(mixed), stream.intrinsics, config)
+    np.testing.assert_allclose(with_cut.solution.R_camera_radar, alone.solution.R_camera_radar, atol=1e-9)
+    np.testing.assert_allclose(with_cut.solution.t_camera_radar_m, alone.solution.t_camera_radar_m, atol=1e-9)
+    inl = np.array(with_cut.extrinsic.inlier_indices)
+    assert inl.size == len(alone.extrinsic.inlier_indices) and not is_cut[inl].any()
+    np.testing.assert_array_equal(np.flatnonzero(~is_cut)[np.array(alone.extrinsic.inlier_indices)], inl)
+    only_cut = files["dir"] / "cut.parquet"
+    write_pairs(only_cut, cut)
+    res = _invoke("solve", "--pairs", str(only_cut), "--intrinsics", str(files["camera"]), "--json",
+                  str(files["dir"] / "e.json"))  # fmt: skip
+    assert res.exit_code == 1 and "cut_by" in res.output
+    assert not (files["dir"] / "e.json").exists()
+
+
 def test_time_offset_is_estimated_from_image_motion(tmp_path: Path) -> None:
     s = sp.make_stream(14, duration_s=20.0, per_frame=3, outlier_fraction=0.1, noise=NOISE, pixel_sigma_px=1.0)
     rng = np.random.default_rng(5)
