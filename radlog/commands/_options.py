@@ -102,8 +102,20 @@ OcclusionOverlapOpt = Annotated[
 ]
 """``--occlusion-overlap``: :attr:`radlog.calib.matching.MatchConfig.occlusion_max_overlap` (match, calibrate)."""
 
+CutPairsOpt = Annotated[
+    bool,
+    typer.Option(
+        "--cut-pairs/--no-cut-pairs",
+        help="Also write the matches whose box the image border or a nearer box cuts, or whose radar extent the "
+        "range limit cuts, with the reason in cut_by (the solver leaves them out); --no-cut-pairs: only "
+        "correspondences.",
+    ),
+]
+"""``--cut-pairs/--no-cut-pairs``: :attr:`radlog.calib.matching.MatchConfig.cut_pairs` (match, calibrate)."""
+
 __all__ = [
     "CompressionOpt",
+    "CutPairsOpt",
     "DiscriminatorWeightsOpt",
     "DropOpt",
     "InputArg",

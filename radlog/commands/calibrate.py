@@ -7,6 +7,7 @@ from typing import Annotated, Optional
 import typer
 
 from radlog.commands._options import (
+    CutPairsOpt,
     DiscriminatorWeightsOpt,
     FrameStrideOpt,
     OcclusionOverlapOpt,
@@ -78,6 +79,7 @@ def calibrate(
         float, typer.Option("--time-offset", help="Prior camera-clock minus radar-clock offset (s).")
     ] = 0.0,
     occlusion_overlap: OcclusionOverlapOpt = 0.3,
+    cut_pairs: CutPairsOpt = True,
     labels: Annotated[
         Optional[str],  # noqa: UP045
         typer.Option("--labels", help="labels.jsonl to score the matches against (scoring only).", metavar="JSONL"),
@@ -138,7 +140,7 @@ def calibrate(
                 **({} if radar_detector is None else {"radar_detector": radar_detector}),
             ),
             match=MatchStageConfig(
-                match=MatchConfig(occlusion_max_overlap=occlusion_overlap),
+                match=MatchConfig(occlusion_max_overlap=occlusion_overlap, cut_pairs=cut_pairs),
                 weights=weights,
                 point_model=point_model,
                 time_offset_s=time_offset,

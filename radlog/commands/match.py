@@ -9,6 +9,7 @@ import typer
 
 from radlog.commands._options import (
     CompressionOpt,
+    CutPairsOpt,
     DiscriminatorWeightsOpt,
     DropOpt,
     InputArg,
@@ -53,6 +54,7 @@ def match(
         float, typer.Option("--bearing-sigma-deg", help="Spread of azimuth vs box bearing for true matches (deg).")
     ] = 5.0,
     occlusion_overlap: OcclusionOverlapOpt = 0.3,
+    cut_pairs: CutPairsOpt = True,
     compression: CompressionOpt = "zstd",
     drop: DropOpt = None,
     keep: KeepOpt = None,
@@ -64,7 +66,9 @@ def match(
     Per radar frame (paired with the image nearest in time, within half a frame): the discriminator's
     probabilities, a one-to-one assignment (Hungarian, --threshold), tracks on both sides and votes over
     --window frames; each confirmed match becomes a correspondence (radar point and box centre moved to the
-    object's centre by the point-pair model, with the pair's 1σ; the pixel moved to the radar frame's time).
+    object's centre by the point-pair model, with the pair's 1σ; the pixel moved to the radar frame's time),
+    unless the image border or a nearer box cuts its box or the range limit its radar extent: then it is
+    written with the reason in cut_by, and radlog solve leaves it out (--no-cut-pairs: not written).
     All input channels are copied.
     """
     from radlog.calib.matching import MatchConfig
@@ -78,6 +82,7 @@ def match(
             lookahead_frames=lookahead,
             bearing_sigma_rad=math.radians(bearing_sigma_deg),
             occlusion_max_overlap=occlusion_overlap,
+            cut_pairs=cut_pairs,
         ),
         weights=weights,
         point_model=point_model,

@@ -190,6 +190,18 @@ def test_match_cli_and_labels_option(weights: Path, tmp_path: Path) -> None:
     assert pl.read_parquet(tmp_path / "t.parquet").equals(pl.read_parquet(tmp_path / "a.parquet"))
 
 
+def test_no_cut_pairs_option_writes_only_correspondences(weights: Path, tmp_path: Path) -> None:
+    log = write_synthetic_log(tmp_path / "det.mcap", seed=3, labels=False)
+    outs = {}
+    for flag in ("--cut-pairs", "--no-cut-pairs"):
+        out = tmp_path / f"{flag}.mcap"
+        res = CliRunner().invoke(app, ["match", str(log), "-o", str(out), "--weights", str(weights), "-q", flag])
+        assert res.exit_code == 0, res.output
+        outs[flag] = [(p.u, p.v, p.cut_by) for m in _pairs(out) for p in m.pairs]
+    assert any(c for _u, _v, c in outs["--cut-pairs"])  # the default writes cut matches too
+    assert outs["--no-cut-pairs"] == [p for p in outs["--cut-pairs"] if not p[2]]
+
+
 def test_match_missing_calibration_is_bad_input(weights: Path, tmp_path: Path) -> None:
     log = write_synthetic_log(tmp_path / "det.mcap", seed=6, with_calibration=False, labels=False)
     with pytest.raises(MissingTopicError):
