@@ -167,9 +167,7 @@ def train_point_model(
     command: str = "",
 ) -> PointModel:
     """The recipe of the module doc: simulate, detect, associate, fit, write ``out_path``."""
-    from radlog.models.discriminator_train import detections_log
-    from radlog.sim.scenarios import ScenarioConfig
-    from radlog.stages.simulate import SimulateConfig, run_simulate
+    from radlog.models.discriminator_train import detections_log, training_capture
 
     config.validate()
     t0 = time.monotonic()
@@ -179,10 +177,7 @@ def train_point_model(
     camera_parts: list[CameraSamples] = []
     for scenario in config.scenarios:
         for seed in config.seeds:
-            cap = work / f"{scenario}-{seed}"
-            if not (cap / "labels.jsonl").is_file():
-                sc = ScenarioConfig(scenario=scenario, seed=seed, duration_s=config.seconds)
-                run_simulate(SimulateConfig(scenario=sc), cap, force=True, quiet=True)
+            cap = training_capture(work, scenario, seed, config.seconds)
             # the detectors calibrate runs: the default radar detector and the built-in camera detector
             log = detections_log(
                 cap,

@@ -9,6 +9,8 @@ A small MLP over, for each (detection, box) pair,
 * cues that need no extrinsic (:data:`CUE_NAMES`, :func:`pair_cues`): range against box size for the box's
   class (a car at range r is ``fy * 1.5 m / r`` px tall), radial velocity against the box's scale rate (an
   object receding at ``v_r`` shrinks at ``d ln h / dt = -v_r / r``), class agreement, the box class.
+  Every cue is independent of the image resolution (a box's size enters as an angle, over ``fx`` or ``fy``).
+  The weights record the cue names they were trained on (``meta["cues"]``), and a model of other cues is refused.
 
 Inputs are standardised with the training set's mean and standard deviation (buffers of the module).
 Weights: ``radlog/models/weights/discriminator.pt`` (``torch.load(..., weights_only=True)``: a dict with
@@ -48,7 +50,7 @@ CUE_NAMES: tuple[str, ...] = (
     "class agreement (1 same, 0 different, 0.5 radar unclassified)",
     *(f"box class is {c}" for c in CUE_CLASSES),
     "log range (m)",
-    "log box height (px)",
+    "log box angular height (box height / fy)",
 )
 
 
@@ -106,8 +108,9 @@ def pair_cues(radar: RadarSide, image: ImageSide, fx_px: float, fy_px: float) ->
     out[..., 6] = np.where(np.isin(rc, ("unknown", "")), 0.5, agree)
     for k, c in enumerate(CUE_CLASSES):
         out[..., 7 + k] = np.asarray([x == c for x in image.class_name], dtype=np.float64)[None, :]
-    out[..., 7 + len(CUE_CLASSES)] = np.log(rng)[:, None]
-    out[..., 8 + len(CUE_CLASSES)] = np.log(h)[None, :]
+    k0 = 7 + len(CUE_CLASSES)
+    out[..., k0] = np.log(rng)[:, None]
+    out[..., k0 + 1] = np.log(h / fy_px)[None, :]
     return out
 
 
@@ -186,6 +189,9 @@ class Discriminator:
         self.image_embedding: str = meta["image_embedding"]
         self.radar_dim: int = int(meta["radar_dim"])
         self.image_dim: int = int(meta["image_dim"])
+        self.num_features: int = int(meta["num_features"])
+        self.cues: tuple[str, ...] = tuple(str(c) for c in meta.get("cues", ()))
+        """The cue names it was trained on (empty for weights older than the field)."""
 
     def check(self, radar_embedding: str, radar_dim: int, image_embedding: str, image_dim: int, source: str) -> None:
         """Raise :class:`ConfigError` when the log's embeddings are not those the model was trained on."""
@@ -199,6 +205,12 @@ class Discriminator:
             raise ConfigError(
                 f"{source}: embedding sizes {radar_dim} + {image_dim} differ from the discriminator's "
                 f"{self.radar_dim} + {self.image_dim}"
+            )
+        cues = self.num_features - self.radar_dim - self.image_dim
+        if (self.cues and self.cues != CUE_NAMES) or cues != len(CUE_NAMES):
+            raise ConfigError(
+                f"{source}: the discriminator was trained on {cues} pair cues, this radlog computes "
+                f"{len(CUE_NAMES)} others ({', '.join(CUE_NAMES[-3:])}, …); train one with `radlog train discriminator`"
             )
 
     def check_detector(self, detector_name: str, source: str) -> None:

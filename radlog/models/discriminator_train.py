@@ -25,9 +25,12 @@ it recalled more of the held-out parking-lot minutes (the object-frames that can
 0.90 → 0.93) but less of 10 street minutes (precision 0.968 → 0.934, recall 0.51 → 0.43): it fitted the parking
 lot's boxes.  The shipped weights learn from both scenarios (seeds 1000–1039 of each, ``pipelines/train.sh``):
 parking-lot recall 0.90 → 0.94 with the calibration errors unchanged within their seed-to-seed scatter, street
-precision 0.968 → 0.981 and recall 0.51 → 0.74.  Trained on 1280 × 720 images, the model pairs few objects in
-images as small as 320 × 180 (person crops a dozen px tall): 6 pairs, none right, in a 1 s capture where the
-model trained on label boxes found 35; at 640 × 360, 44 against 45.
+precision 0.968 → 0.981 and recall 0.51 → 0.74.  Its cues then held the box height in px, which ties a model to
+the resolution it was trained at (1280 × 720): in a 1 s capture at 320 × 180 it made 6 correspondences, none
+right.  With the height as an angle (box height / fy; every cue is now resolution-free), the same recipe makes 48
+there, 47 right (at 640 × 360: 47 of 48, against 44 of 44); on the held-out parking-lot minutes it recalls more
+of all object-frames (seed 4: 0.69 → 0.89) at the same calibration errors, and on the street it recalls less
+(correspondences 0.74 → 0.63, precision 0.982 → 0.977).
 
 The metrics file records the embeddings, the seeds, the validation AUC/accuracy and the command.
 """
@@ -253,6 +256,20 @@ def _capture_seconds(capture_dir: Path) -> float | None:
         return None
 
 
+def training_capture(work_dir: str | Path, scenario: str, seed: int, seconds: float) -> Path:
+    """``work_dir/<scenario>-<seed>``: a simulated training capture of ``seconds``, reused when one of that length
+    (and its labels) is there, simulated afresh otherwise (a capture of another length, and the detection logs made
+    from it, are replaced).  Shared by the trainers (discriminator, point model), which may share a work folder."""
+    from radlog.sim.scenarios import ScenarioConfig
+    from radlog.stages.simulate import SimulateConfig, run_simulate
+
+    cap = Path(work_dir) / f"{scenario}-{seed}"
+    if not (cap / "labels.jsonl").is_file() or _capture_seconds(cap) != seconds:
+        sc = ScenarioConfig(scenario=scenario, seed=seed, duration_s=seconds)
+        run_simulate(SimulateConfig(scenario=sc), cap, force=True, quiet=True)
+    return cap
+
+
 def _one_embedding(parts: list[Samples], what: str) -> tuple[str, str, int, int]:
     """``(radar_embedding, image_embedding, radar_dim, image_dim)`` shared by ``parts``; :class:`InputError`
     naming ``what`` when they differ."""
@@ -382,9 +399,7 @@ def train_discriminator(
     """The recipe of the module doc: simulate, detect, collect pairs, train, write weights + metrics."""
     import torch
 
-    from radlog.models.discriminator import Discriminator
-    from radlog.sim.scenarios import ScenarioConfig
-    from radlog.stages.simulate import SimulateConfig, run_simulate
+    from radlog.models.discriminator import CUE_NAMES, Discriminator
 
     config.validate()
     torch.set_num_threads(config.threads)
@@ -395,10 +410,7 @@ def train_discriminator(
     validation: list[Samples] = []
     for scenario_name in config.scenarios:
         for k, seed in enumerate(config.seeds):
-            cap = work / f"{scenario_name}-{seed}"
-            if not (cap / "labels.jsonl").is_file() or _capture_seconds(cap) != config.seconds:
-                scenario = ScenarioConfig(scenario=scenario_name, seed=seed, duration_s=config.seconds)
-                run_simulate(SimulateConfig(scenario=scenario), cap, force=True, quiet=True)
+            cap = training_capture(work, scenario_name, seed, config.seconds)
             # the validation seed: the last source's pairs only (the detector's boxes, as inference sees them)
             validates = k == len(config.seeds) - 1
             sources = config.camera_boxes[-1:] if validates else config.camera_boxes
@@ -450,6 +462,7 @@ def train_discriminator(
         "image_dim": int(image_dim),
         "num_features": int(x_all.shape[1]),
         "hidden": list(config.hidden),
+        "cues": list(CUE_NAMES),
     }
     Discriminator(net, meta).save(out_weights)
     report = TrainReport(

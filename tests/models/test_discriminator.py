@@ -6,6 +6,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -56,6 +57,31 @@ def test_cues_of_true_pairs_are_consistent() -> None:
     assert cues[1, 1, 2] == pytest.approx(0.0, abs=1e-9)
     assert cues[0, 0, 6] == 0.5 and cues[1, 1, 6] == 1.0 and cues[1, 0, 6] == 0.0  # class agreement
     assert pair_features(radar, image, 1000.0, 1000.0).shape == (2, 2, 1 + 1 + len(CUE_NAMES))
+
+
+def test_cues_do_not_depend_on_the_image_resolution() -> None:
+    """The same scene at half the resolution (boxes and focal lengths halved) gives the same cues."""
+    radar, image = _sides()
+    half = image._replace(boxes_px=image.boxes_px / 2.0)
+    np.testing.assert_allclose(pair_cues(radar, half, 500.0, 500.0), pair_cues(radar, image, 1000.0, 1000.0))
+
+
+def test_weights_of_other_cues_are_refused() -> None:
+    """A model trained on other cue names, or on another number of cues (weights older than the names), is
+    refused with a message that says to retrain."""
+    from radlog.models.discriminator import DiscriminatorNet
+
+    n = 2 + len(CUE_NAMES)
+    meta = {"radar_embedding": "r", "image_embedding": "i", "radar_dim": 1, "image_dim": 1, "hidden": [4]}
+    Discriminator(DiscriminatorNet(n, (4,)), {**meta, "num_features": n, "cues": list(CUE_NAMES)}).check(
+        "r", 1, "i", 1, "log"
+    )
+    Discriminator(DiscriminatorNet(n, (4,)), {**meta, "num_features": n}).check("r", 1, "i", 1, "log")
+    other = [*CUE_NAMES[:-1], "some other cue"]
+    for bad in ({"num_features": n, "cues": other}, {"num_features": n - 2}):
+        model = Discriminator(DiscriminatorNet(int(bad["num_features"]), (4,)), {**meta, **bad})
+        with pytest.raises(ConfigError, match="pair cues"):
+            model.check("r", 1, "i", 1, "log")
 
 
 def test_auc() -> None:
@@ -269,3 +295,27 @@ def test_detector_family_and_check(tmp_path: Path) -> None:
         model.check_detector(ok, "log")
     with pytest.raises(ConfigError, match="trained to pair yolo detections, the log has cfar-ca"):
         model.check_detector("cfar-ca", "log")
+
+
+def test_training_capture_is_reused_only_at_the_asked_length(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A training capture is simulated once and reused at the same length; one of another length (e.g. left by
+    the other trainer in a shared work folder) is simulated afresh, not reused silently."""
+    import radlog.stages.simulate as simulate
+    from radlog.models.discriminator_train import training_capture
+
+    made: list[tuple[str, int, float]] = []
+
+    def fake_simulate(config: Any, out: Path, *, force: bool, quiet: bool) -> None:
+        assert force
+        sc = config.scenario
+        made.append((sc.scenario, sc.seed, sc.duration_s))
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "labels.jsonl").write_text("")
+        (out / "ground_truth.json").write_text(json.dumps({"duration_s": sc.duration_s}))
+
+    monkeypatch.setattr(simulate, "run_simulate", fake_simulate)
+    first = training_capture(tmp_path, "street", 1003, 8.0)
+    again = training_capture(tmp_path, "street", 1003, 8.0)
+    longer = training_capture(tmp_path, "street", 1003, 20.0)
+    assert first == again == longer == tmp_path / "street-1003"
+    assert made == [("street", 1003, 8.0), ("street", 1003, 20.0)]

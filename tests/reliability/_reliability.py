@@ -15,7 +15,6 @@ from pathlib import Path
 RADLOG = [sys.executable, "-m", "radlog"]
 
 
-#: The tiny capture: 1 s of the parking lot at 320x180 (30 radar frames, 30 images).
 def default_signals() -> None:
     """``preexec_fn`` of the subprocesses the tests interrupt: SIGINT back to its default disposition.
 
@@ -28,8 +27,7 @@ def default_signals() -> None:
     signal.signal(signal.SIGINT, signal.SIG_DFL)
 
 
-#: The tiny capture: 1 s at 640 x 360 (the discriminator is trained on the built-in detector's boxes and crops of
-#: 1280 x 720 images; at 320 x 180 a person's crop is a dozen px tall and few pairs pass).
+#: The tiny capture: 1 s of the parking lot at 640 x 360 (30 radar frames, 30 images).
 SIM_ARGS = ["--scenario", "parking-lot", "--seed", "8", "--seconds", "1", "--width", "640", "--height", "360"]
 #: Solve settings that reach a result on the tiny capture's few dozen pairs.
 SOLVE_ARGS = ["--sampling", "all", "--min-points", "4"]
