@@ -24,6 +24,18 @@ class _SignalsInDel:
             pass
 
 
+@pytest.fixture(autouse=True)
+def _default_handlers() -> Any:
+    """Each test starts from Python's own SIGINT / SIGTERM handling (a library another test ran may have left its
+    handlers: radlog.interrupts leaves those alone by design), and the handlers found are put back after."""
+    found = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    yield
+    for s, handler in found.items():
+        signal.signal(s, handler)
+
+
 def _drop_a_signal(signum: int, monkeypatch: pytest.MonkeyPatch) -> list[Any]:
     dropped: list[Any] = []
     monkeypatch.setattr(sys, "unraisablehook", dropped.append)

@@ -176,6 +176,7 @@ def _run_ray(
         raise InputError("--engine ray needs Ray: pip install 'radlog[ray]' (or pip install ray)") from err
 
     started = False
+    handlers = _signal_handlers()  # ray.init installs its own SIGTERM handler, which ray.shutdown leaves behind
     if not ray.is_initialized():
         kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
         if address is not None:
@@ -206,7 +207,28 @@ def _run_ray(
     finally:
         if started:
             ray.shutdown()
+            _restore_signal_handlers(handlers)
     return min(cpus, workers) if workers else cpus
+
+
+def _signal_handlers() -> dict[int, Any]:
+    """The SIGINT and SIGTERM handlers now (empty outside the main thread, where they cannot be set)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return {}
+    return {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+
+
+def _restore_signal_handlers(handlers: dict[int, Any]) -> None:
+    """Put back the handlers :func:`_signal_handlers` saw (a host's Ctrl-C and SIGTERM keep working after a Ray
+    audit that started and stopped Ray itself)."""
+    import signal
+
+    for signum, handler in handlers.items():
+        if handler is not None:
+            signal.signal(signum, handler)
 
 
 # ------------------------------------------------------------------------------------------------------------

@@ -104,12 +104,18 @@ def test_cli_with_two_workers_writes_the_table(fleet: Path, tmp_path: Path) -> N
 
 
 def test_ray_engine(fleet: Path) -> None:
+    """The Ray engine gives the local engine's rows, and a Ray it started leaves the host's signal handlers as it
+    found them (ray.init installs a SIGTERM handler of its own)."""
+    import signal
+
     pytest.importorskip("ray")
+    before = [signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)]
     paths = [str(fleet / n) for n in ("a_good.mcap", "b_drifted.mcap", "f_truncated.mcap")]
     run = run_audit(paths, AuditConfig(), engine="ray", workers=1, quiet=True)
     assert run.engine == "ray"
     assert [r.verdict for r in run.rows] == ["ok", "drift", "failed"]
     assert [r.log for r in run.rows] == paths
+    assert [signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)] == before
 
 
 def test_pure_comparison_and_verdicts() -> None:
@@ -167,7 +173,8 @@ def test_capture_dir_with_a_frame_stride_is_calibrated_on_every_other_frame(tmp_
     from radlog.stages.simulate import CameraSimConfig, SimulateConfig, run_simulate
 
     cap = tmp_path / "capture"
-    scenario = ScenarioConfig(scenario="parking-lot", seed=8, duration_s=1.0)
+    # 2 s: in 1 s the strided half holds a dozen pairs of each of two objects, too few to rely on a consensus of both
+    scenario = ScenarioConfig(scenario="parking-lot", seed=8, duration_s=2.0)
     run_simulate(SimulateConfig(scenario=scenario, camera=CameraSimConfig(width=640, height=360)), cap, quiet=True)
     rows = [audit_log(str(cap), AuditConfig(frame_stride=stride)) for stride in (1, 2)]
     assert [(r.kind, r.source) for r in rows] == [("capture", "calibrate")] * 2, [r.error for r in rows]
