@@ -57,8 +57,8 @@ is shared by all its pairs and persists over blocks.  What keeps the test honest
 
 What the test reaches on the real chain (``pipelines/bench_online.py``, its docstring has the commands), with the
 shipped discriminator: no false alarm in 10 stable street minutes (577.5 s tested against the running reference,
-580 s against a nominal); jumps planted into those pairs are found within 10 s in 30 of 106 trials at 0.5°, and
-in all 106 at 1° and at 2°.  In the parking-lot decalibration captures (seeds 3001–3004) a 0.5° jump is not
+580 s against a nominal); jumps planted into those pairs are found within 10 s in 20 of 106 trials at 0.5°, 104
+at 1° and all 106 at 2°.  In the parking-lot decalibration captures (seeds 3001–3004) a 0.5° jump is not
 found at all.  A 0.5° jump is at the edge of what 10 s of these pairs hold: a 2.5 s block's rotation scatters by
 0.3–0.5° about the truth (box centre ≠ scattering centre, radar elevation noise), consecutive blocks are
 correlated, and a parking-lot minute's 2–3 objects make that scatter theirs (the scale ĉ settles at 4–15 there,
