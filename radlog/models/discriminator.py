@@ -53,6 +53,9 @@ CUE_NAMES: tuple[str, ...] = (
     "log box angular height (box height / fy)",
 )
 
+#: The cues of weights older than ``meta["cues"]``: the box height in px, tied to the training resolution.
+LEGACY_CUE_NAMES: tuple[str, ...] = (*CUE_NAMES[:-1], "log box height (px)")
+
 
 class RadarSide(NamedTuple):
     """The radar detections of one frame (``N`` of them)."""
@@ -190,8 +193,8 @@ class Discriminator:
         self.radar_dim: int = int(meta["radar_dim"])
         self.image_dim: int = int(meta["image_dim"])
         self.num_features: int = int(meta["num_features"])
-        self.cues: tuple[str, ...] = tuple(str(c) for c in meta.get("cues", ()))
-        """The cue names it was trained on (empty for weights older than the field)."""
+        self.cues: tuple[str, ...] = tuple(str(c) for c in meta["cues"]) if "cues" in meta else LEGACY_CUE_NAMES
+        """The cue names it was trained on (:data:`LEGACY_CUE_NAMES` for weights older than the field)."""
 
     def check(self, radar_embedding: str, radar_dim: int, image_embedding: str, image_dim: int, source: str) -> None:
         """Raise :class:`ConfigError` when the log's embeddings are not those the model was trained on."""
@@ -207,7 +210,7 @@ class Discriminator:
                 f"{self.radar_dim} + {self.image_dim}"
             )
         cues = self.num_features - self.radar_dim - self.image_dim
-        if (self.cues and self.cues != CUE_NAMES) or cues != len(CUE_NAMES):
+        if self.cues != CUE_NAMES or cues != len(CUE_NAMES):
             raise ConfigError(
                 f"{source}: the discriminator was trained on {cues} pair cues, this radlog computes "
                 f"{len(CUE_NAMES)} others ({', '.join(CUE_NAMES[-3:])}, …); train one with `radlog train discriminator`"

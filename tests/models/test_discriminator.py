@@ -67,8 +67,8 @@ def test_cues_do_not_depend_on_the_image_resolution() -> None:
 
 
 def test_weights_of_other_cues_are_refused() -> None:
-    """A model trained on other cue names, or on another number of cues (weights older than the names), is
-    refused with a message that says to retrain."""
+    """A model trained on other cue names, on another number of cues, or older than the recorded names (then
+    trained on the box height in px), is refused with a message that says to retrain."""
     from radlog.models.discriminator import DiscriminatorNet
 
     n = 2 + len(CUE_NAMES)
@@ -76,9 +76,8 @@ def test_weights_of_other_cues_are_refused() -> None:
     Discriminator(DiscriminatorNet(n, (4,)), {**meta, "num_features": n, "cues": list(CUE_NAMES)}).check(
         "r", 1, "i", 1, "log"
     )
-    Discriminator(DiscriminatorNet(n, (4,)), {**meta, "num_features": n}).check("r", 1, "i", 1, "log")
     other = [*CUE_NAMES[:-1], "some other cue"]
-    for bad in ({"num_features": n, "cues": other}, {"num_features": n - 2}):
+    for bad in ({"num_features": n, "cues": other}, {"num_features": n - 2}, {"num_features": n}):
         model = Discriminator(DiscriminatorNet(int(bad["num_features"]), (4,)), {**meta, **bad})
         with pytest.raises(ConfigError, match="pair cues"):
             model.check("r", 1, "i", 1, "log")
@@ -103,7 +102,8 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[Discriminator, Pa
     cfg = TrainConfig(seeds=(1000, 1001), epochs=30, batch_size=128)
     net, _ = fit(s.features, s.label, cfg, epochs=30)
     meta = {"radar_embedding": s.radar_embedding, "image_embedding": s.image_embedding, "radar_dim": s.radar_dim,
-            "image_dim": s.image_dim, "num_features": s.features.shape[1], "hidden": list(cfg.hidden)}  # fmt: skip
+            "image_dim": s.image_dim, "num_features": s.features.shape[1], "hidden": list(cfg.hidden),
+            "cues": list(CUE_NAMES)}  # fmt: skip
     model = Discriminator(net, meta)
     path = d / "disc.pt"
     model.save(path)

@@ -26,7 +26,7 @@ def weights(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A discriminator trained on a synthetic log of another seed (the test embeddings)."""
     import torch
 
-    from radlog.models.discriminator import Discriminator
+    from radlog.models.discriminator import CUE_NAMES, Discriminator
     from radlog.models.discriminator_train import TrainConfig, fit, samples_from_log
 
     torch.set_num_threads(1)
@@ -36,7 +36,8 @@ def weights(tmp_path_factory: pytest.TempPathFactory) -> Path:
     cfg = TrainConfig(seeds=(1000, 1001))
     net, _ = fit(s.features, s.label, cfg, epochs=30)
     meta = {"radar_embedding": s.radar_embedding, "image_embedding": s.image_embedding, "radar_dim": s.radar_dim,
-            "image_dim": s.image_dim, "num_features": s.features.shape[1], "hidden": list(cfg.hidden)}  # fmt: skip
+            "image_dim": s.image_dim, "num_features": s.features.shape[1], "hidden": list(cfg.hidden),
+            "cues": list(CUE_NAMES)}  # fmt: skip
     path = d / "disc.pt"
     Discriminator(net, meta).save(path)
     return path
