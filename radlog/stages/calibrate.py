@@ -114,20 +114,26 @@ def capture_messages(
 
     from radlog.logio.timeconv import ns_to_timestamp
     from radlog.radar.adc_message import config_to_proto, encode_adc_frame
-    from radlog.radar.dca1000 import DCA1000Reader, find_capture_files, read_capture_start_time
-    from radlog.radar.formats import find_radar_config, load_radar_config
-    from radlog.stages.ingest import frame_time_ns, load_nominal_extrinsic, radar_slots
+    from radlog.radar.dca1000 import DCA1000Reader, find_capture_files
+    from radlog.radar.formats import load_radar_config
+    from radlog.stages.ingest import (
+        capture_start_ns,
+        frame_time_ns,
+        load_nominal_extrinsic,
+        radar_config_path,
+        radar_slots,
+    )
 
     cap = Path(config.capture_dir)
     if not cap.is_dir():
         raise InputError(f"{cap}: capture directory does not exist or is not a directory")
     config.validate()
-    cfg_path = Path(config.radar_config) if config.radar_config else find_radar_config(cap)
+    cfg_path = radar_config_path(config)
     if cfg_path is None or not any(cap.glob("*.bin")):
         raise InputError(f"{cap}: calibrate needs a DCA1000 capture (adc_data_Raw_0.bin) and its radar config")
     radar_cfg, source_format = load_radar_config(cfg_path)
     reader = DCA1000Reader(find_capture_files(cap), radar_cfg, frames_per_read=config.frames_per_read)
-    start_ns = config.start_time_ns if config.start_time_ns is not None else read_capture_start_time(cap)
+    start_ns = capture_start_ns(config)
     if start_ns is None:
         raise InputError(
             f"{cap}: no capture start time (no DCA1000 record log adc_data_Raw_LogFile.csv); pass --start-time"
@@ -172,19 +178,16 @@ def capture_messages(
 def camera_slots(config: IngestConfig) -> tuple[int, int] | None:
     """The radar slots of ``config.frame_stride`` (:func:`radlog.stages.ingest.radar_slots`) read from the
     capture's radar config and start time, for a process that reads only the camera (None for stride 1)."""
-    from radlog.radar.dca1000 import read_capture_start_time
-    from radlog.radar.formats import find_radar_config, load_radar_config
-    from radlog.stages.ingest import radar_slots
+    from radlog.radar.formats import load_radar_config
+    from radlog.stages.ingest import capture_start_ns, radar_config_path, radar_slots
 
     if config.frame_stride == 1:
         return None
-    cap = Path(config.capture_dir)
-    cfg_path = Path(config.radar_config) if config.radar_config else find_radar_config(cap)
+    cfg_path = radar_config_path(config)
     if cfg_path is None:
         return None
     radar_cfg, _ = load_radar_config(cfg_path)
-    start_ns = config.start_time_ns if config.start_time_ns is not None else read_capture_start_time(cap)
-    return radar_slots(config, start_ns, radar_cfg.frame_period_s)
+    return radar_slots(config, capture_start_ns(config), radar_cfg.frame_period_s)
 
 
 def _camera_source(config: IngestConfig) -> tuple[Any, Any]:

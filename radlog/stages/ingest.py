@@ -219,6 +219,24 @@ def frame_time_ns(start_ns: int, index: int, period_s: float) -> int:
     return int(start_ns) + round(index * period_s * 1e9)
 
 
+def radar_config_path(config: IngestConfig) -> Path | None:
+    """The capture's radar config: ``config.radar_config``, else the ``*.mmwave.json`` / ``*.cfg`` found in the
+    capture directory (None: none)."""
+    from radlog.radar.formats import find_radar_config
+
+    return Path(config.radar_config) if config.radar_config else find_radar_config(Path(config.capture_dir))
+
+
+def capture_start_ns(config: IngestConfig) -> int | None:
+    """The radar capture's start time (ns since the epoch): ``config.start_time_ns``, else the DCA1000 record
+    log's (None: neither)."""
+    from radlog.radar.dca1000 import read_capture_start_time
+
+    if config.start_time_ns is not None:
+        return config.start_time_ns
+    return read_capture_start_time(Path(config.capture_dir))
+
+
 def nearest_per_slot(items: Iterable[_T], t_ns: Callable[[_T], int], origin_ns: int, step_ns: int) -> Iterator[_T]:
     """Of time-ordered ``items``, the one nearest each slot time ``origin + k * step`` (any whole ``k``), in order.
 
@@ -305,8 +323,8 @@ def run_ingest(config: IngestConfig, output: str, *, force: bool = False, quiet:
     from radlog.logio.writer import open_output
     from radlog.progress import Progress
     from radlog.radar.adc_message import config_to_proto, encode_adc_frame
-    from radlog.radar.dca1000 import DCA1000Reader, find_capture_files, read_capture_start_time
-    from radlog.radar.formats import find_radar_config, load_radar_config
+    from radlog.radar.dca1000 import DCA1000Reader, find_capture_files
+    from radlog.radar.formats import load_radar_config
     from radlog.vision.frames import discover_camera, discover_intrinsics, iter_camera_frames, open_camera_source
     from radlog.vision.intrinsics import load_intrinsics, to_foxglove_calibration
 
@@ -328,7 +346,7 @@ def run_ingest(config: IngestConfig, output: str, *, force: bool = False, quiet:
     reader: DCA1000Reader | None = None
     radar_cfg = None
     source_format = ""
-    cfg_path = Path(config.radar_config) if config.radar_config else find_radar_config(cap)
+    cfg_path = radar_config_path(config)
     has_bins = any(cap.glob("*.bin"))
     if cfg_path is not None or has_bins:
         if cfg_path is None:
@@ -338,8 +356,8 @@ def run_ingest(config: IngestConfig, output: str, *, force: bool = False, quiet:
             raise InputError(f"{cap}: radar config {cfg_path.name} but no DCA1000 capture (adc_data_Raw_0.bin)")
         reader = DCA1000Reader(find_capture_files(cap), radar_cfg, frames_per_read=config.frames_per_read)
     start_ns = config.start_time_ns
-    if reader is not None and start_ns is None:
-        start_ns = read_capture_start_time(cap)
+    if reader is not None:
+        start_ns = capture_start_ns(config)
         if start_ns is None:
             raise InputError(
                 f"{cap}: no capture start time (no DCA1000 record log adc_data_Raw_LogFile.csv); "
