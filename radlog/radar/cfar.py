@@ -276,7 +276,7 @@ class MagnitudePower:
         if self._full is not None:
             out = self._full[key]
         else:
-            out = np.square(self.magnitude[key], dtype=np.float32)
+            out = np.asarray(np.square(self.magnitude[key], dtype=np.float32), dtype=np.float32)
         return out
 
     def full(self) -> npt.NDArray[np.float32]:

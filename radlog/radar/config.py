@@ -266,7 +266,8 @@ class RadarConfig:
         rx = np.asarray(self.antenna.rx_positions, dtype=np.float64).reshape(-1, 3)
         tx_slot = np.stack([tx[list(c)].mean(axis=0) for c in self.chirp_tx])  # [C, 3]
         rx_sel = rx[list(self.rx_channels)]  # [R, 3]
-        return tx_slot[:, None, :] + rx_sel[None, :, :]
+        out: npt.NDArray[np.float64] = tx_slot[:, None, :] + rx_sel[None, :, :]
+        return out
 
     def chirp_start_offsets_s(self) -> npt.NDArray[np.float64]:
         """Start time of every chirp relative to the frame start (s), shape ``[loops, chirps_per_loop]``."""

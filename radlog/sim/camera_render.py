@@ -848,7 +848,7 @@ class CameraRenderer:
 
 def _inset(face_w: Array, centroid_w: Array, scale_h: float, scale_v: float) -> Array:
     """A face polygon [M,3] shrunk towards its centroid: by `scale_h` horizontally, `scale_v` in z."""
-    out = centroid_w + scale_h * (face_w - centroid_w)
+    out: Array = centroid_w + scale_h * (face_w - centroid_w)
     out[:, 2] = centroid_w[2] + scale_v * (face_w[:, 2] - centroid_w[2])
     return out
 
@@ -876,7 +876,8 @@ _CAR_DECALS: tuple[tuple[tuple[Array, tuple[int, int, int]], ...], ...] = (
 
 def _fixed(uv: Array) -> Array:
     """Pixel coordinates [N,2] → int32 fixed point for cv2.fillPoly (shift _SHIFT), clamped to a safe range."""
-    return np.rint(np.clip(uv, -1e5, 1e5) * _SCALE).astype(np.int32)
+    out: Array = np.rint(np.clip(uv, -1e5, 1e5) * _SCALE).astype(np.int32)
+    return out
 
 
 def _union_bbox(

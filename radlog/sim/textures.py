@@ -54,7 +54,8 @@ def box_coverage(
     """
     lo = np.maximum(dist_m - 0.5 * footprint_m, -half_width_m)
     hi = np.minimum(dist_m + 0.5 * footprint_m, half_width_m)
-    return np.clip((hi - lo) / footprint_m, 0.0, 1.0).astype(np.float32)
+    out: NDArray[np.float32] = np.clip((hi - lo) / footprint_m, 0.0, 1.0).astype(np.float32)
+    return out
 
 
 def interval_coverage(
@@ -63,7 +64,8 @@ def interval_coverage(
     """Fraction [0, 1] of a pixel footprint centred at `coord_m` that lies inside [lo_m, hi_m]."""
     lo = np.maximum(coord_m - 0.5 * footprint_m, lo_m)
     hi = np.minimum(coord_m + 0.5 * footprint_m, hi_m)
-    return np.clip((hi - lo) / footprint_m, 0.0, 1.0).astype(np.float32)
+    out: NDArray[np.float32] = np.clip((hi - lo) / footprint_m, 0.0, 1.0).astype(np.float32)
+    return out
 
 
 def smoothstep(edge0: float, edge1: float, x: NDArray[np.float32]) -> NDArray[np.float32]:
