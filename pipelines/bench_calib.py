@@ -16,7 +16,11 @@ For each evaluation seed (default 0; evaluation seeds are 0–99, the discrimina
    the radar–camera time offset estimated from the same pairs (``radlog solve --estimate-time-offset``) against
    the simulator's clock offset, and the extrinsic errors of that solve; the wall time of calibrate; and how
    honest the reported 1σ is: each axis's error over its 1σ, for the reported 1σ (with the offsets each object's
-   pairs share) and for the independent-pair 1σ alone, summarised over the seeds (RMS, share within 1σ / 2σ).
+   pairs share) and for the independent-pair 1σ alone, summarised over the seeds (RMS, share within 1σ / 2σ);
+   and two scoring-only diagnostics of which side of the correspondences limits the accuracy: the solve of the
+   correctly matched pairs with their radar points, or their pixels, replaced by the truth (``oracle_correct_pairs``),
+   and the median residual under the true extrinsic per class and range bin (``residual_bias_under_truth``), with
+   the seeds' pooled medians printed at the end.
 
 Usage: ``python pipelines/bench_calib.py --seeds 0 --seconds 60 --work /tmp/bench_calib [--json out.json]``
 """
@@ -24,6 +28,7 @@ Usage: ``python pipelines/bench_calib.py --seeds 0 --seconds 60 --work /tmp/benc
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 import time
@@ -102,6 +107,31 @@ def _oracle(pts, uv, centres, R_gt, t_gt, intr, solver_cfg, sigmas=None) -> dict
     return out
 
 
+#: Horizontal-range bins (m) of the residual-bias diagnostic (:func:`_residual_bias`).
+BIAS_RANGE_BINS_M: tuple[float, ...] = (0.0, 8.0, 12.0, 16.0, 20.0, 30.0, 100.0)
+
+
+def _residual_bias(residual_px: np.ndarray, range_m: np.ndarray, classes: list[str]) -> list[dict[str, Any]]:
+    """Scoring-only diagnostic: per class and range bin, the median residual ``[u, v]`` (px, projection under the
+    true extrinsic minus the pair's pixel) of the correctly matched correspondences, and their count.
+
+    Residuals under the truth that do not centre on zero are a bias the point model leaves, shared by every
+    object of that class at that range (no number of pairs averages it away), e.g. a radar point that lies
+    lower on a near car's body than on a far one's."""
+    out: list[dict[str, Any]] = []
+    cls = np.asarray(classes, dtype=object)
+    edges = BIAS_RANGE_BINS_M
+    for name in sorted(set(classes)):
+        for lo, hi in itertools.pairwise(edges):
+            m = (cls == name) & (range_m >= lo) & (range_m < hi)
+            if int(m.sum()) < 20:
+                continue
+            du, dv = np.median(residual_px[m], axis=0)
+            out.append({"class": name, "range_m": [lo, hi], "pairs": int(m.sum()), "median_du_px": float(du),
+                        "median_dv_px": float(dv)})  # fmt: skip
+    return out
+
+
 def _coverage(ext: dict[str, Any], R: Any, t: Any, R_gt: Any, t_gt: Any) -> dict[str, Any]:  # noqa: N803
     """Per-axis error / reported 1σ (rotation about the camera axes, translation along them), for the reported
     1σ and, where the solve kept it, the independent-pair 1σ alone (``noise_only``)."""
@@ -172,10 +202,14 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
     df = df_all[use]
     pts = np.column_stack([df["radar_x"].to_numpy(), df["radar_y"].to_numpy(), df["radar_z"].to_numpy()])
     uv = np.column_stack([df["u"].to_numpy(), df["v"].to_numpy()])
-    err_gt = np.linalg.norm(_project(pts, R_gt, t_gt, intr) - uv, axis=1)
+    res_gt = _project(pts, R_gt, t_gt, intr) - uv
+    err_gt = np.linalg.norm(res_gt, axis=1)
     # noise floor: RMS error under the true extrinsic of the pairs the labels call correct
     centres = _object_centres(run, GroundTruth(cap / "labels.jsonl"), len(df_all))[use]
     correct = np.all(np.isfinite(centres), axis=1)  # the pairs the labels call correct
+    bias = _residual_bias(
+        res_gt[correct], df["range_m"].to_numpy()[correct], [str(c) for c in df["class_name"].to_numpy()[correct]]
+    )
     floor = float(np.sqrt(np.mean(err_gt[correct] ** 2))) if correct.any() else float("nan")
     cv = {}
     for thr in args.opencv_thresholds:
@@ -238,6 +272,7 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         "inlier_rmsre_over_floor": ext["rmsre_px"]["inliers"] / floor if floor == floor else None,
         "opencv": cv,
         "oracle_correct_pairs": oracle,
+        "residual_bias_under_truth": bias,
         "time_offset": time_offset,
         "uncertainty": ext.get("uncertainty"),
         "coverage": coverage,
@@ -286,6 +321,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['time_offset']['estimated_ms']:+.1f}/{r['time_offset']['true_ms']:+.1f} | "
               f"{r['calibrate_wall_s']:.1f} |")  # fmt: skip
     _print_coverage(results)
+    _print_bias(results)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
     return 0
@@ -302,6 +338,25 @@ def _print_coverage(results: list[dict[str, Any]]) -> None:
             f"1σ {name}: RMS error/σ {np.sqrt(np.mean(z * z)):.2f} over {z.size} axes; "
             f"within 1σ {np.mean(np.abs(z) <= 1):.0%}, within 2σ {np.mean(np.abs(z) <= 2):.0%}"
         )
+
+
+def _print_bias(results: list[dict[str, Any]]) -> None:
+    """The residual-bias diagnostic over the seeds: per class and range bin, the median over seeds of each seed's
+    median residual, and in how many seeds ``v`` was positive (the projection below the pixel)."""
+    cells: dict[tuple[str, float, float], list[dict[str, Any]]] = {}
+    for r in results:
+        for b in r.get("residual_bias_under_truth", []):
+            cells.setdefault((b["class"], *b["range_m"]), []).append(b)
+    if not cells:
+        return
+    print("residual under the true extrinsic, correct correspondences (median over seeds of each seed's median):")
+    for (name, lo, hi), bs in sorted(cells.items()):
+        du = float(np.median([b["median_du_px"] for b in bs]))
+        dv = float(np.median([b["median_dv_px"] for b in bs]))
+        pos = sum(1 for b in bs if b["median_dv_px"] > 0)
+        pairs = sum(b["pairs"] for b in bs)
+        print(f"  {name:8s} {lo:4.0f}-{hi:<4.0f} m: du {du:+5.1f} px, dv {dv:+5.1f} px "
+              f"(v > 0 in {pos} of {len(bs)} seeds; {pairs} pairs)")  # fmt: skip
 
 
 if __name__ == "__main__":
