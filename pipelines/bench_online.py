@@ -150,6 +150,7 @@ def online_config(args: argparse.Namespace) -> Any:
         "glr_threshold": args.glr_threshold,
         "glr_cap": args.glr_cap,
         "glr_in_control": args.glr_in_control,
+        "glr_clip": args.glr_clip,
         "track_debias": False if args.no_debias else (True if args.debias else None),
         "base_collinearity_ratio": args.base_collinearity,
     }
@@ -159,6 +160,25 @@ def online_config(args: argparse.Namespace) -> Any:
     if args.no_self_normalise:
         cfg = replace(cfg, self_normalise=False)
     return cfg
+
+
+def _detectable_summary(blocks: list[Any]) -> dict[str, Any] | None:
+    """The detectable rotation (worst direction, and per camera axis) over the stable tested blocks: median, share
+    of blocks where it is infinite (the test is blind there), and the share below 0.5°."""
+    import numpy as np
+
+    worst = np.array([b.status.detectable_rotation_deg for b in blocks if b.status is not None])
+    worst = worst[~np.isnan(worst)]
+    if worst.size == 0:
+        return None
+    axes = np.array([b.status.detectable_rotation_axes_deg for b in blocks if b.status is not None])
+    axes = axes[~np.isnan(axes).any(axis=1)]
+    return {
+        "median_deg": float(np.median(worst)),
+        "blind_share": float(np.mean(np.isinf(worst))),
+        "below_half_degree_share": float(np.mean(worst <= 0.5)),
+        "median_axes_deg": [float(v) for v in np.median(axes, axis=0)] if axes.size else None,
+    }
 
 
 def score_case(
@@ -188,6 +208,7 @@ def score_case(
         "false_alarms": false_alarms,
         "false_alarm_times_s": [round((b.end_ns - t_first) * 1e-9, 2) for b in before + after[1:]],
         "scale": float(tested[-1].status.scale) if tested and tested[-1].status else None,
+        "detectable_rotation_deg": _detectable_summary(tested_stable),
         "wall_s": round(wall_s, 2),
     }
     if decal:
@@ -210,7 +231,8 @@ def score_case(
             else:
                 print(
                     f"  {rel:7.2f}s n={b.num_pairs:4d} d2={s.d2:8.2f} S={s.statistic:7.2f} "
-                    f"rot={s.deviation_rotation_deg:6.3f}deg c={s.scale:6.2f}{' ALARM' if s.alarm else ''}",
+                    f"rot={s.deviation_rotation_deg:6.3f}deg c={s.scale:6.2f} "
+                    f"min-jump={s.detectable_rotation_deg:6.3f}deg{' ALARM' if s.alarm else ''}",
                     file=sys.stderr,
                 )
     return res
@@ -331,6 +353,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--glr-threshold", type=float)
     ap.add_argument("--glr-cap", type=float)
     ap.add_argument("--glr-in-control", type=float)
+    ap.add_argument("--glr-clip", choices=("block", "window"), help="where the GLR clips a block (OnlineConfig)")
     ap.add_argument("--base-collinearity", type=float, help="collinearity limit of the running base solve")
     ap.add_argument("--debias", action="store_true", help="track debiasing (camera_object_id) on")
     ap.add_argument("--no-debias", action="store_true", help="no track debiasing (track ids ignored by the test)")

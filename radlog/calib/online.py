@@ -35,7 +35,8 @@ is shared by all its pairs and persists over blocks.  What keeps the test honest
 
   - ``glr`` (default): ``G_k = max_m G_{k,m}``, the likelihood ratio of one shift common to the latest ``m ≤
     glr_blocks`` blocks, ``G_{k,m} = zᵀ (F_m (A⁻¹ + Σ_ref) F_m)⁻¹ z`` with ``A = Σ I_j``, ``z = A⁻¹ Σ I_j x_j``
-    (each block's ``x_j`` clipped to ``d² ≤ glr_cap · h``, so that no single block can raise an alarm), and
+    (each block's ``x_j`` clipped, so that no single block can raise an alarm: in a window of ``m`` blocks at
+    ``d² ≤ glr_cap · h · m · f_m``, ``glr_clip = "window"``, the default; see below), and
     ``F_m = diag(√f_m)``: the **window scales**, how much more the mean of ``m`` consecutive in-control blocks
     scatters than independent blocks would (blocks that share objects are correlated; taken as independent,
     a window of 4 real blocks claims twice the precision it has), robust scales of the in-control windows,
@@ -55,14 +56,33 @@ is shared by all its pairs and persists over blocks.  What keeps the test honest
 * the running reference's base is solved with a relaxed collinearity limit (``base_collinearity_ratio``): on a
   street every object sits on one image row, the solver refuses the pose, and the test would never start.
 
+**What a log lets the test see** (``ChangeStatus.detectable_rotation_deg``, per block; in /calib/result, and
+summarised in extrinsic.json's ``online.detectable_rotation``): the smallest mount rotation about camera x or y
+that the GLR would flag within its horizon if it happened now, at the latest blocks' information, noise and
+window scales and clipping (:meth:`ChangeDetector._rotation_to_alarm`), per camera axis too; ``inf`` where no
+jump can raise the statistic to the threshold.  On Gaussian blocks a jump of twice it is found within the horizon
+in every trial, one of half of it in none (tests).
+
+**Where a block is clipped** (``glr_clip``).  Clipping every block at ``glr_cap · h`` (``block``, the rule before
+``window``) caps a window's ``G_m`` for a shift common to its blocks at about ``glr_cap · h · m / f_m``: once the
+window scale ``f_m`` of correlated blocks exceeds ``m · glr_cap`` (2 for 4 blocks), no jump of any size can raise
+an alarm.  That happened in the parking lot: on decalibration seed 3004 the block clip was blind on every axis
+in every block (``ĉ`` 11.7), and jumps of 5° planted there were not found.  The window clip bounds one block's
+share of ``G_m`` by ``glr_cap · h`` whatever ``f_m``, and a common shift stays visible.  Its price: on the
+street-like synthetic stream of the tests it raises 2 alarms in 10 minutes where the block clip raises none.
+
 What the test reaches on the real chain (``pipelines/bench_online.py``, its docstring has the commands), with the
-shipped discriminator: no false alarm in 10 stable street minutes (577.5 s tested against the running reference,
-580 s against a nominal); jumps planted into those pairs are found within 10 s in 20 of 106 trials at 0.5°, 104
-at 1° and all 106 at 2°.  In the parking-lot decalibration captures (seeds 3001–3004) a 0.5° jump is not
-found at all.  A 0.5° jump is at the edge of what 10 s of these pairs hold: a 2.5 s block's rotation scatters by
-0.3–0.5° about the truth (box centre ≠ scattering centre, radar elevation noise), consecutive blocks are
-correlated, and a parking-lot minute's 2–3 objects make that scatter theirs (the scale ĉ settles at 4–15 there,
-at 1.3 on the street).
+shipped discriminator, window clip (block clip):
+
+* 10 stable street minutes (seed 2101): no false alarm in 577.5 s tested (none either way); jumps planted into
+  those pairs are found within 10 s in 25 (20) of 106 trials at 0.5°, 106 (104) at 1°; the test could flag a
+  0.48° rotation about camera x or y there (median over blocks; about x 0.48°, y 0.45°, roll 1.35°);
+* parking-lot decalibration seed 3004 (a 0.5° jump at 35 s): not found.  The test could flag 1.1° about camera x,
+  1.6° about y, 3.7° in roll there (the block clip: nothing, of any size); of jumps planted 19.5 s into it, 2 of
+  2 at 5° were found (block clip: 0), 0 of 2 at 2°.  A 0.5° jump is below what 10 s of these pairs hold: a 2.5 s
+  block's rotation scatters by 0.3–0.5° about the truth (box centre ≠ scattering centre, radar elevation noise),
+  consecutive blocks are correlated, and a parking-lot minute's 2–3 objects make that scatter theirs (the scale
+  ĉ settles at 4–15 there, at 1.3–1.6 on the street).
 
 Reference ``running``: the coordinate-wise median of the first ``reference_blocks`` blocks and then of the
 in-control blocks since the last alarm — robust to a wild block that claims a
@@ -153,6 +173,13 @@ class OnlineConfig:
     glr_cap: float | None = 0.5
     """GLR: each block's ``d²`` is clipped at this fraction of the threshold (its deviation shrunk along
     itself), so that no single block can raise an alarm.  None = no clipping."""
+    glr_clip: Literal["window", "block"] = "window"
+    """GLR: where a block's deviation is clipped (:meth:`ChangeDetector._clip_level`).  ``window``: at
+    ``glr_cap · h · m · f_m`` in a window of ``m`` blocks, which bounds one block's share of ``G_m`` by
+    ``glr_cap · h`` whatever the window's scale; ``block``: at ``glr_cap · h`` in every window (the test before
+    ``window``), under which a persistent shift of correlated blocks (window scale ``f_m > m · glr_cap``, as in a
+    parking lot whose two or three objects every block shares) saturates ``G`` below the threshold however
+    large it is."""
     glr_window_scales: bool = True
     """GLR (with ``self_normalise``): scale each window length's covariance by ``f_m``, how much more the means
     of ``m`` consecutive in-control blocks scatter than independent blocks would (blocks that share objects
@@ -233,6 +260,8 @@ class OnlineConfig:
             raise InputError(f"GLR threshold must be > 0, got {self.glr_threshold}")
         if self.glr_cap is not None and not (math.isfinite(self.glr_cap) and self.glr_cap > 0):
             raise InputError(f"GLR cap must be > 0, got {self.glr_cap}")
+        if self.glr_clip not in ("window", "block"):
+            raise InputError(f"glr_clip must be 'window' or 'block', got '{self.glr_clip}'")
         if not (math.isfinite(self.glr_level_in_control) and 0 <= self.glr_level_in_control < self.glr_level):
             raise InputError("glr_in_control must be >= 0 and below the GLR threshold")
 
@@ -296,6 +325,16 @@ class ChangeStatus(NamedTuple):
     """Time of the estimate (block end) at which the test fired for the latest change (ns), or None."""
     scale: float
     """The largest per-axis noise scale ``ĉ_j`` in use (1 until it is estimated, or without self-normalisation)."""
+    detectable_rotation_deg: float = math.nan
+    """GLR: the smallest mount rotation (deg) that the test would flag within its horizon (``glr_blocks`` blocks)
+    if it happened now, about camera x or y (pitch or yaw of the image: the larger of the two figures) — at the
+    information, noise scales, window scales and clipping of the latest ``glr_blocks`` blocks
+    (:meth:`ChangeDetector._rotation_to_alarm`); ``inf`` when no jump that size or larger can raise the statistic
+    to the threshold (clipping bounds it: the test is blind), NaN until the window is full (and for the CUSUM).
+    It tells which jumps a log can show at all."""
+    detectable_rotation_axes_deg: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    """The same for a rotation about each camera axis (x right, y down, z forward: pitch, yaw and roll of the
+    image; roll, about the optical axis, is the one a few objects see worst)."""
 
 
 def pose_deviation(
@@ -387,10 +426,11 @@ class ChangeDetector:
         self._history: list[FloatArray] = []  # per-axis x_j² / Σ_jj of the blocks seen in control
         self._scales = np.ones(self.config.dof)
         self._scale_ready = False
-        self._window: list[tuple[int, FloatArray, FloatArray]] = []  # GLR: (t_ns, clipped x, information)
+        self._window: list[tuple[int, FloatArray, FloatArray, float]] = []  # GLR: (t_ns, x, information, d²)
         self._win_hist: dict[int, list[FloatArray]] = {}  # GLR: window length -> per-axis ratios in control
         self._win_scales: dict[int, FloatArray] = {}  # GLR: window length -> f_m [D]
         self._prev_t_ns: list[int] = []  # GLR: times of the latest tested blocks (one more than the window)
+        self._detectable: tuple[float, tuple[float, float, float]] = (math.nan, (math.nan, math.nan, math.nan))
         self.epoch = 0
         """Number of restarts of the running reference (alarms); a caller holding a reference pose refreshes it
         when this changes."""
@@ -545,7 +585,8 @@ class ChangeDetector:
         """Push the block into the GLR window; ``(G, m)``: the largest statistic over the latest ``m`` blocks.
 
         ``G_m = zᵀ (F_m (A⁻¹ + Σ_ref) F_m)⁻¹ z`` with ``z = A⁻¹ v``, ``A = Σ I_k``, ``v = Σ I_k x_k`` over the
-        window (``I_k`` the scaled information of block ``k``, ``x_k`` its deviation clipped at ``glr_cap``): the
+        window (``I_k`` the scaled information of block ``k``, ``x_k`` its deviation clipped at
+        :meth:`_clip_level`): the
         likelihood ratio of a common shift in those blocks, the reference's own error shared by all of them;
         ``F_m = diag(√f_m)`` the window's own self-normalisation (blocks that share objects are correlated, and
         their mean scatters more than ``A⁻¹`` says), from the windows seen in control.
@@ -556,18 +597,21 @@ class ChangeDetector:
         cov_k = np.asarray(est.covariance)[:d, :d] * scale
         cov_ref = np.asarray(ref.covariance)[:d, :d] * scale
         d2 = normalised_deviation_sq(x, cov_k + cov_ref)
-        cap = None if cfg.glr_cap is None else cfg.glr_cap * cfg.glr_level
-        if cap is not None and math.isfinite(d2) and d2 > cap:
-            x = x * math.sqrt(cap / d2)
-        self._window.append((est.t_ns, x, _pinv_sym(cov_k)))
+        self._window.append((est.t_ns, x, _pinv_sym(cov_k), d2))
         del self._window[: -cfg.glr_blocks]
         best, best_m = 0.0, 1
         a = np.zeros((d, d))
-        v = np.zeros(d)
         learn = self.in_control and cfg.self_normalise and cfg.glr_window_scales
-        for m, (_t, xk, ik) in enumerate(reversed(self._window), start=1):
-            a = a + ik
-            v = v + ik @ xk
+        latest = list(reversed(self._window))
+        for m in range(1, len(latest) + 1):
+            a = a + latest[m - 1][2]
+            f2 = self._win_scales.get(m, np.ones(d)) if m >= 2 else np.ones(d)
+            cap = self._clip_level(m, f2)
+            v = np.zeros(d)
+            for _t, xk, ik, d2k in latest[:m]:
+                if cap is not None and math.isfinite(d2k) and d2k > cap:
+                    xk = xk * math.sqrt(cap / d2k)
+                v = v + ik @ xk
             a_inv = _pinv_sym(a)
             cov_z = a_inv + cov_ref
             z = a_inv @ v
@@ -575,13 +619,98 @@ class ChangeDetector:
                 hist = self._win_hist.setdefault(m, [])
                 hist.append(_axis_ratios(z, cov_z))
                 del hist[:-_WINDOW_HISTORY]
-            f = np.sqrt(self._win_scales.get(m, np.ones(d))) if m >= 2 else np.ones(d)
+            f = np.sqrt(f2)
             g = normalised_deviation_sq(z, cov_z * np.outer(f, f))
             if g > best:
                 best, best_m = g, m
         if learn:
             self._update_window_scales()
+        self._detectable = self._detectable_now(cov_ref)
         return best, best_m
+
+    def _clip_level(self, m: int, window_scales: FloatArray) -> float | None:
+        """The ``d²`` at which a block's deviation is clipped in a window of ``m`` blocks (None: no clipping).
+
+        ``glr_clip = "window"``: ``glr_cap · h · m · max_j f_m,j``.  One wild block among ``m`` raises ``G_m`` by
+        about ``d²_k / (m f_m)``, so this bounds it at ``glr_cap · h`` in every window, while a shift common to
+        the ``m`` blocks still reaches ``glr_cap · h · m²``.  ``"block"``: ``glr_cap · h`` for every window (a
+        shift common to correlated blocks, ``f_m > m · glr_cap``, can then never raise an alarm however large).
+        """
+        cfg = self.config
+        if cfg.glr_cap is None:
+            return None
+        base = cfg.glr_cap * cfg.glr_level
+        if cfg.glr_clip == "block":
+            return base
+        return base * m * float(np.max(window_scales))
+
+    def _detectable_now(self, cov_ref: FloatArray) -> tuple[float, tuple[float, float, float]]:
+        """``(the larger of pitch and yaw, per camera axis)``: :meth:`_rotation_to_alarm` for the latest blocks (deg).
+
+        A jump that lasts ``glr_blocks`` blocks is tested by the windows of its latest 1 … ``glr_blocks`` blocks;
+        it is found when any of them fires, so each axis's figure is the smallest over the window lengths."""
+        cfg = self.config
+        nan3 = (math.nan, math.nan, math.nan)
+        if len(self._window) < cfg.glr_blocks:
+            return math.nan, nan3
+        d = cfg.dof
+        windows = []
+        for m in range(1, cfg.glr_blocks + 1):
+            infos = [ik for _t, _x, ik, _d2 in self._window[-m:]]
+            f2 = self._win_scales.get(m, np.ones(d)) if m >= 2 else np.ones(d)
+            c_inv = _pinv_sym((_pinv_sym(np.sum(infos, axis=0)) + cov_ref) * np.outer(np.sqrt(f2), np.sqrt(f2)))
+            windows.append((infos, f2, c_inv))
+        x, y, z = (
+            min(self._rotation_to_alarm(np.eye(d)[j], infos, cov_ref, c_inv, f2) for infos, f2, c_inv in windows)
+            for j in range(3)
+        )
+        return max(x, y), (x, y, z)
+
+    def _rotation_to_alarm(
+        self,
+        direction: FloatArray,
+        infos: list[FloatArray],
+        cov_ref: FloatArray,
+        c_inv: FloatArray,
+        window_scales: FloatArray,
+    ) -> float:
+        """The smallest rotation (deg) along ``direction [D]`` (a unit rotation axis, zero translation part) that,
+        present in every block of a window with the blocks' scaled information ``infos`` (``[D, D]`` each), would
+        raise the window's GLR to the threshold: ``G(δ) = zᵀ C⁻¹ z`` with ``z = A⁻¹ Σ I_k x_k``, each block's
+        ``x_k = δ u`` clipped as :meth:`_glr` clips it (:meth:`_clip_level`).  Without clipping,
+        ``δ = √(h / uᵀ C⁻¹ u)``; with it, G saturates, and a direction whose saturated G stays below the
+        threshold gives ``inf``.  The blocks of a future jump are taken to be as informative as these."""
+        cfg = self.config
+        h = cfg.glr_level
+        u = np.asarray(direction, dtype=np.float64)
+        cap = self._clip_level(len(infos), window_scales)
+        a_inv = _pinv_sym(np.sum(infos, axis=0))
+        per_block = [float(u @ _pinv_sym(_pinv_sym(ik) + cov_ref) @ u) for ik in infos]  # d²_k per unit δ²
+
+        def g(delta: float) -> float:
+            v = np.zeros(u.size)
+            for ik, s_k in zip(infos, per_block, strict=True):
+                x = delta * u
+                if cap is not None and s_k * delta * delta > cap:
+                    x = x * math.sqrt(cap / (s_k * delta * delta))
+                v = v + ik @ x
+            z = a_inv @ v
+            return float(z @ c_inv @ z)
+
+        quad = float(u @ c_inv @ u)
+        if not (quad > 0 and math.isfinite(quad)):
+            return math.inf
+        lo, hi = 0.0, math.sqrt(h / quad)  # the unclipped answer is a lower bound (clipping only lowers G)
+        if g(hi) >= h * (1 - 1e-9):
+            return math.degrees(hi)
+        top = math.radians(90.0)
+        if g(top) < h:
+            return math.inf
+        lo, hi = hi, top
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if g(mid) >= h else (mid, hi)
+        return math.degrees(hi)
 
     def _test(self, est: PoseEstimate) -> ChangeStatus:
         cfg = self.config
@@ -665,13 +794,25 @@ class ChangeDetector:
         self._ref = None
         self._window = []  # the GLR's (empty for the CUSUM)
         self._prev_t_ns = []
+        self._detectable = (math.nan, (math.nan, math.nan, math.nan))
         self._wait_until_ns = alarm_ns  # blocks up to the alarm may mix the old and the new mount
         self._last_zero_ns = None
         self.epoch += 1
 
     def _status(self, d2: float, rot_deg: float, trans_cm: float, *, alarm: bool) -> ChangeStatus:
+        worst, axes = self._detectable
         return ChangeStatus(
-            self._s, d2, rot_deg, trans_cm, alarm, self._decalibrated, self._change_ns, self._alarm_ns, self.scale
+            self._s,
+            d2,
+            rot_deg,
+            trans_cm,
+            alarm,
+            self._decalibrated,
+            self._change_ns,
+            self._alarm_ns,
+            self.scale,
+            worst,
+            axes,
         )
 
 

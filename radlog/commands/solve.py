@@ -176,6 +176,16 @@ def solve(
         Optional[int],  # noqa: UP045
         typer.Option("--glr-blocks", help="GLR: longest run of latest blocks tested for a shift (default 4)."),
     ] = None,
+    glr_clip: Annotated[
+        str,
+        typer.Option(
+            "--glr-clip",
+            help="GLR: where a block's deviation is clipped: block (at half the threshold in every window: one "
+            "block can never raise an alarm, but correlated blocks, as in a parking lot, can leave the test blind "
+            "to any jump) or window (at a level that grows with the window's length and scale: a persistent "
+            "shift stays detectable, at more false alarms on correlated streams).",
+        ),
+    ] = "window",
     cusum_drift: Annotated[
         Optional[float],  # noqa: UP045
         typer.Option("--cusum-drift", help="CUSUM allowance per block (in normalised d² units; default 6)."),
@@ -271,6 +281,7 @@ time.
             statistic=online_statistic,  # type: ignore[arg-type]
             glr_threshold=glr_threshold,
             glr_blocks=defaults.glr_blocks if glr_blocks is None else glr_blocks,
+            glr_clip=glr_clip,  # type: ignore[arg-type]
         )
     cfg = SolveStageConfig(
         solver=solver,

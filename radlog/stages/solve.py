@@ -241,6 +241,22 @@ def _track_ids(df: pl.DataFrame, keep: IntArray) -> IntArray | None:
     return np.asarray(ids[keep], dtype=np.int64)
 
 
+def detectable_summary(windows: list[WindowResult]) -> dict[str, Any]:
+    """What the change-point test could see over the windows: the median over the windows where it is known of
+    the smallest rotation jump it would flag within its horizon (:attr:`ChangeStatus.detectable_rotation_deg`;
+    None when it is infinite in most of them), and in how many windows the test was blind (no jump in the worst
+    direction could raise an alarm)."""
+    values = [w.change.detectable_rotation_deg for w in windows if w.change is not None]
+    known = np.array([v for v in values if not math.isnan(v)], dtype=np.float64)
+    blind = int(np.count_nonzero(np.isinf(known)))
+    median = float(np.median(known)) if known.size else math.nan
+    return {
+        "median_deg": median if math.isfinite(median) else None,
+        "windows_known": int(known.size),
+        "windows_blind": blind,
+    }
+
+
 def _extrinsic_for_table(
     sol: ExtrinsicSolution, rows: IntArray, config: SolveStageConfig, windows: list[WindowResult]
 ) -> Extrinsic:
@@ -255,6 +271,7 @@ def _extrinsic_for_table(
             "windows": len(windows),
             "windows_solved": sum(1 for w in windows if w.solution is not None),
             "decalibrated": bool(changes),
+            "detectable_rotation": detectable_summary(windows),
             "changes": [
                 {
                     "change_time_ns": int(w.change.change_time_ns or 0),
@@ -341,6 +358,7 @@ def result_message(
         msg.decalibration_statistic = float(ch.statistic)
         msg.deviation_rotation_deg = float(ch.deviation_rotation_deg)
         msg.deviation_translation_cm = float(ch.deviation_translation_cm)
+        msg.detectable_rotation_deg = float(ch.detectable_rotation_deg)
     return msg
 
 
@@ -437,6 +455,14 @@ def format_summary(outcome: SolveOutcome) -> str:
                 )
         if not alarms:
             lines.append("  no decalibration detected")
+        seen = detectable_summary(outcome.windows)
+        if seen["windows_known"]:
+            median = seen["median_deg"]
+            lines.append(
+                "  the test flags a rotation jump within its horizon from "
+                + (f"{median:.2f} deg (median over windows)" if median is not None else "no size (blind)")
+                + f"; blind in {seen['windows_blind']} of {seen['windows_known']} windows"
+            )
     return "\n".join(lines)
 
 

@@ -108,9 +108,10 @@ def test_half_degree_jump_of_gaussian_blocks_is_detected_within_ten_seconds() ->
     ("cfg", "uncapped"),
     [
         (OnlineConfig(), OnlineConfig(glr_cap=None)),
+        (OnlineConfig(glr_clip="window"), OnlineConfig(glr_cap=None)),
         (OnlineConfig(statistic="cusum"), OnlineConfig(statistic="cusum", cusum_cap=None)),
     ],
-    ids=["glr", "cusum"],
+    ids=["glr", "glr-window-clip", "cusum"],
 )
 def test_one_wild_block_cannot_raise_an_alarm(cfg: OnlineConfig, uncapped: OnlineConfig) -> None:
     series = _series(np.random.default_rng(3), 30, None, 0.0)
@@ -149,6 +150,100 @@ def test_window_scales_keep_correlated_blocks_from_raising_alarms() -> None:
 
     assert alarms(OnlineConfig()) <= 4  # 50 stable minutes
     assert alarms(OnlineConfig(glr_window_scales=False)) >= 3 * alarms(OnlineConfig())
+
+
+def _jump_found_within_horizon(
+    series: list[PoseEstimate], at: int, factor: float, axis: int, fallback_deg: float = 5.0
+) -> tuple[float, bool] | None:
+    """Run the default test over ``series[:at]``, read the detectable rotation about camera ``axis`` there, plant
+    a jump of ``factor`` times it (``fallback_deg`` where it is infinite) from block ``at`` on, and tell whether an
+    alarm comes within the GLR horizon (None: the stable blocks raised a false alarm; the trial does not count)."""
+    cfg = OnlineConfig()
+    det = ChangeDetector(cfg)
+    statuses = [det.update(e) for e in series[:at]]
+    if any(s.alarm for s in statuses):
+        return None
+    size_deg = statuses[-1].detectable_rotation_axes_deg[axis]
+    assert statuses[-1].detectable_rotation_deg == max(statuses[-1].detectable_rotation_axes_deg[:2])
+    rv = np.zeros(3)
+    rv[axis] = math.radians(factor * size_deg if math.isfinite(size_deg) else fallback_deg)
+    jumped = [e._replace(R_camera_radar=rotvec_to_matrix(rv) @ e.R_camera_radar) for e in series[at:]]
+    found = any(det.update(e).alarm for e in jumped[: cfg.glr_blocks])
+    return size_deg, found
+
+
+@pytest.mark.parametrize("rho", [0.0, 0.7], ids=["independent", "correlated"])
+def test_detectable_rotation_predicts_what_the_test_finds(rho: float) -> None:
+    """The reported detectable rotation is what the test finds within its horizon: a jump of twice it is found
+    in (nearly) every trial, one of half of it in (nearly) none, for independent blocks and for blocks that share
+    their errors (ρ = 0.7).  Where it is infinite (the test is blind), no alarm comes."""
+    finite = big = small = blind = blind_found = 0
+    sizes = []
+    for seed in range(30):
+        series = _ar_series(np.random.default_rng(500 + seed), 60, rho)
+        a = _jump_found_within_horizon(series, 40, 2.0, seed % 3)
+        b = _jump_found_within_horizon(series, 40, 0.5, seed % 3)
+        if a is None or b is None:
+            continue
+        if math.isfinite(a[0]):
+            finite += 1
+            sizes.append(a[0])
+            big += a[1]
+            small += b[1]
+        else:
+            blind += 1
+            blind_found += a[1]
+    assert finite >= 20
+    assert big >= (finite if rho == 0.0 else finite - 2), (big, finite)
+    assert small <= (0 if rho == 0.0 else 2), small
+    assert blind_found == 0
+    if rho == 0.0:
+        # independent blocks of 0.08° each: 4 blocks and the reference give about √24 · 0.05° ≈ 0.24°
+        assert blind == 0 and 0.15 < float(np.median(sizes)) < 0.35
+
+
+def test_the_window_clip_sees_the_jumps_the_block_clip_is_blind_to() -> None:
+    """Where correlated blocks leave the block clip blind (an infinite figure), a 5° jump raises no alarm under
+    it and is found within the horizon under the window clip, whose figure is finite there."""
+    checked = 0
+    for seed in range(30):
+        series = _ar_series(np.random.default_rng(500 + seed), 60, 0.7)
+        res = {}
+        for clip in ("block", "window"):
+            cfg = OnlineConfig(glr_clip=clip)
+            det = ChangeDetector(cfg)
+            statuses = [det.update(e) for e in series[:40]]
+            if any(st.alarm for st in statuses):
+                break
+            rv = np.array([math.radians(5.0), 0.0, 0.0])
+            jumped = [e._replace(R_camera_radar=rotvec_to_matrix(rv) @ e.R_camera_radar) for e in series[40:]]
+            found = any(det.update(e).alarm for e in jumped[: cfg.glr_blocks])
+            res[clip] = (statuses[-1].detectable_rotation_axes_deg[0], found)
+        if len(res) < 2 or math.isfinite(res["block"][0]):
+            continue
+        checked += 1
+        assert not res["block"][1]
+        assert math.isfinite(res["window"][0]) and res["window"][1]
+    assert checked >= 1
+
+
+def test_detectable_rotation_is_unknown_until_the_window_fills_and_infinite_when_clipping_bounds_it() -> None:
+    cfg = OnlineConfig()
+    series = _series(np.random.default_rng(7), 12, None, 0.0)
+    det = ChangeDetector(cfg)
+    statuses = [det.update(e) for e in series]
+    full = cfg.reference_blocks + cfg.glr_blocks - 1  # blocks before the reference and the first full window
+    assert all(math.isnan(s.detectable_rotation_deg) for s in statuses[:full])
+    assert all(s.detectable_rotation_deg > 0 for s in statuses[full:])  # a figure (inf allowed), not NaN
+    # clipped blocks cap G: with a tiny cap no jump can raise it to the threshold
+    tiny_cap = ChangeDetector(OnlineConfig(glr_cap=1e-3))
+    last = [tiny_cap.update(e) for e in series][-1]
+    assert last.detectable_rotation_deg == math.inf
+    assert last.detectable_rotation_axes_deg == (math.inf, math.inf, math.inf)
+    # without clipping, every direction has a finite figure
+    free = ChangeDetector(OnlineConfig(glr_cap=None))
+    last = [free.update(e) for e in series][-1]
+    assert math.isfinite(last.detectable_rotation_deg)
 
 
 def test_self_normalisation_absorbs_an_optimistic_covariance() -> None:
@@ -345,9 +440,13 @@ def test_fit_rotation_weights_each_pair_by_its_own_sigmas() -> None:
 
 
 def test_correlated_track_errors_fool_the_plain_test_but_not_the_robust_one() -> None:
-    """Ten stable minutes of street-like pairs: the default test stays quiet, the plain χ² CUSUM does not."""
+    """Ten stable minutes of street-like pairs: the plain χ² CUSUM raises alarm after alarm; the default test
+    raises 2.  That is the price of the window clip (``glr_clip``): the block clip stays quiet on this stream
+    because it is blind to a shift its correlated blocks share, of any size (the test of the two clips above);
+    on the real chain's 10 stable street minutes neither raised one (``pipelines/bench_online.py``)."""
     stream = _track_stream(22, duration_s=600.0)
-    assert _alarms(stream, OnlineConfig()) == []
+    assert len(_alarms(stream, OnlineConfig())) <= 2
+    assert _alarms(stream, OnlineConfig(glr_clip="block")) == []
     plain = OnlineConfig(statistic="cusum", self_normalise=False, cusum_cap=None, track_debias=False)
     assert len(_alarms(stream, plain)) >= 5  # the stream reproduces the real failure mode (16 alarms)
 

@@ -229,6 +229,37 @@ def test_online_stable_stream_raises_no_alarm(tmp_path: Path) -> None:
     ext = json.loads(ext_json.read_text())
     assert ext["online"]["decalibrated"] is False
     assert rotation_error_deg(np.array(ext["rotation_matrix"]), s.R_camera_radar) < 0.2
+    # what the test could have seen (known once its window of blocks is full)
+    seen = ext["online"]["detectable_rotation"]
+    assert seen["windows_known"] >= 3 and 0 <= seen["windows_blind"] <= seen["windows_known"]
+    assert "the test flags a rotation jump within its horizon from" in res.output
+
+
+def test_online_detectable_rotation_in_the_result_messages_and_the_blind_clip(tmp_path: Path) -> None:
+    """Each /calib/result carries the smallest jump the test could flag there (NaN before its window fills);
+    ``--glr-clip`` reaches the test."""
+    s = sp.make_stream(13, duration_s=40.0, per_frame=2, noise=NOISE, pixel_sigma_px=1.0)
+    pairs, cam = tmp_path / "p.parquet", tmp_path / "cam.yaml"
+    write_pairs(pairs, s.table)
+    write_ros_camera_info(cam, s.intrinsics)
+    figures = {}
+    for clip in ("block", "window"):
+        out, ext_json = tmp_path / f"{clip}.mcap", tmp_path / f"{clip}.json"
+        res = _invoke("solve", "--pairs", str(pairs), "--intrinsics", str(cam), "-o", str(out), "--json",
+                      str(ext_json), "--online", "--window", "10s", "--step", "5s", "--sampling", "all",
+                      "--glr-clip", clip, *NOISE_ARGS)  # fmt: skip
+        assert res.exit_code == 0, res.output
+        with open_log(str(out)) as reader:
+            values = [m.decode().detectable_rotation_deg for m in reader.messages([Topic.CALIB_RESULT])]
+        assert math.isnan(values[0]) and all(v > 0 for v in values if not math.isnan(v))
+        figures[clip] = json.loads(ext_json.read_text())["online"]["detectable_rotation"]["median_deg"]
+    # the block clip leaves the test blind to a yaw jump of any size on this stream (its windows' scale exceeds
+    # twice the cap); the window clip sees one of a fraction of a degree
+    assert figures["block"] is None
+    assert figures["window"] is not None and 0.01 < figures["window"] < 1.0
+    res = _invoke("solve", "--pairs", str(pairs), "--intrinsics", str(cam), "--json", str(tmp_path / "x.json"),
+                  "--online", "--glr-clip", "sometimes")  # fmt: skip
+    assert res.exit_code == 2 and "glr_clip" in res.output
 
 
 def test_online_against_the_logs_nominal_tf_static(files: dict[str, Path], stream: Any) -> None:
