@@ -75,8 +75,8 @@ What the test reaches on the real chain (``pipelines/bench_online.py``, its docs
 shipped discriminator, window clip (block clip):
 
 * 10 stable street minutes (seed 2101): no false alarm in 577.5 s tested (none either way); jumps planted into
-  those pairs are found within 10 s in 25 (20) of 106 trials at 0.5°, 106 (104) at 1°, 106 (106) at 2°; the test could flag a
-  0.48° rotation about camera x or y there (median over blocks; about x 0.48°, y 0.45°, roll 1.35°);
+  those pairs are found within 10 s in 25 (20) of 106 trials at 0.5°, 106 (104) at 1°, 106 (106) at 2°; the
+  test could flag a 0.48° rotation about camera x or y there (median over blocks; x 0.48°, y 0.45°, roll 1.35°);
 * parking-lot decalibration seed 3004 (a 0.5° jump at 35 s): not found.  The test could flag 1.1° about camera x,
   1.6° about y, 3.7° in roll there (the block clip: nothing, of any size); of jumps planted 19.5 s into it, 2 of
   2 at 5° were found (block clip: 0), 0 of 2 at 2°.  A 0.5° jump is below what 10 s of these pairs hold: a 2.5 s
