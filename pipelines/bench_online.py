@@ -163,8 +163,8 @@ def online_config(args: argparse.Namespace) -> Any:
 
 
 def _detectable_summary(blocks: list[Any]) -> dict[str, Any] | None:
-    """The detectable rotation (worst direction, and per camera axis) over the stable tested blocks: median, share
-    of blocks where it is infinite (the test is blind there), and the share below 0.5°."""
+    """The detectable rotation (the larger of camera x and y, and per camera axis) over the stable tested blocks:
+    median, share of blocks where it is infinite (the test is blind there), and the share at or below 0.5°."""
     import numpy as np
 
     worst = np.array([b.status.detectable_rotation_deg for b in blocks if b.status is not None])

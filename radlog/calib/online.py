@@ -700,7 +700,7 @@ class ChangeDetector:
         quad = float(u @ c_inv @ u)
         if not (quad > 0 and math.isfinite(quad)):
             return math.inf
-        lo, hi = 0.0, math.sqrt(h / quad)  # the unclipped answer is a lower bound (clipping only lowers G)
+        hi = math.sqrt(h / quad)  # the unclipped answer is a lower bound (clipping only lowers G)
         if g(hi) >= h * (1 - 1e-9):
             return math.degrees(hi)
         top = math.radians(90.0)

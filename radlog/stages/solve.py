@@ -244,8 +244,8 @@ def _track_ids(df: pl.DataFrame, keep: IntArray) -> IntArray | None:
 def detectable_summary(windows: list[WindowResult]) -> dict[str, Any]:
     """What the change-point test could see over the windows: the median over the windows where it is known of
     the smallest rotation jump it would flag within its horizon (:attr:`ChangeStatus.detectable_rotation_deg`;
-    None when it is infinite in most of them), and in how many windows the test was blind (no jump in the worst
-    direction could raise an alarm)."""
+    None when it is infinite in most of them), and in how many windows the test was blind (no rotation about camera
+    x or y, of any size, could raise an alarm)."""
     values = [w.change.detectable_rotation_deg for w in windows if w.change is not None]
     known = np.array([v for v in values if not math.isnan(v)], dtype=np.float64)
     blind = int(np.count_nonzero(np.isinf(known)))
@@ -458,11 +458,14 @@ def format_summary(outcome: SolveOutcome) -> str:
         seen = detectable_summary(outcome.windows)
         if seen["windows_known"]:
             median = seen["median_deg"]
-            lines.append(
-                "  the test flags a rotation jump within its horizon from "
-                + (f"{median:.2f} deg (median over windows)" if median is not None else "no size (blind)")
-                + f"; blind in {seen['windows_blind']} of {seen['windows_known']} windows"
-            )
+            blind = f"blind in {seen['windows_blind']} of {seen['windows_known']} windows"
+            if median is not None:
+                lines.append(
+                    f"  the test flags a rotation jump within its horizon from {median:.2f} deg (median over "
+                    f"windows); {blind}"
+                )
+            else:
+                lines.append(f"  the test could flag no rotation jump within its horizon, of any size: {blind}")
     return "\n".join(lines)
 
 

@@ -253,6 +253,8 @@ def test_online_detectable_rotation_in_the_result_messages_and_the_blind_clip(tm
             values = [m.decode().detectable_rotation_deg for m in reader.messages([Topic.CALIB_RESULT])]
         assert math.isnan(values[0]) and all(v > 0 for v in values if not math.isnan(v))
         figures[clip] = json.loads(ext_json.read_text())["online"]["detectable_rotation"]["median_deg"]
+        blind_line = "the test could flag no rotation jump within its horizon, of any size" in res.output
+        assert blind_line == (figures[clip] is None)
     # the block clip leaves the test blind to a yaw jump of any size on this stream (its windows' scale exceeds
     # twice the cap); the window clip sees one of a fraction of a degree
     assert figures["block"] is None
