@@ -121,6 +121,10 @@ class AuditRow:
     """Largest 1σ of the translation along the camera axes (cm)."""
     decalibrated: bool | None = None
     """The log's online change-point test fired (null where the log has no online results)."""
+    detectable_rotation_deg: float | None = None
+    """Median over the log's online results of the smallest rotation jump the test could flag within its horizon
+    (``CalibrationResult.detectable_rotation_deg``; inf: the test was blind in most windows; null where no result
+    carries it).  A log whose test could not see a jump of this size says nothing about one."""
     num_results: int | None = None
     """/calib/result messages in the log."""
     num_pairs: int | None = None
@@ -249,6 +253,9 @@ def _fill_from_result(row: AuditRow, results: list[Any]) -> tuple[np.ndarray, np
 
     row.num_results = len(results)
     row.decalibrated = any(r.decalibrated for r in results) if results else None
+    # known figures only: NaN while the test's window fills; 0 (unset) in results written before the field existed
+    seen = [float(r.detectable_rotation_deg) for r in results if float(r.detectable_rotation_deg) > 0]
+    row.detectable_rotation_deg = float(np.median(seen)) if seen else None
     ok = [r for r in results if r.status == CalibrationResult.OK and len(r.rotation_matrix) == 9]
     if not ok:
         return None

@@ -182,3 +182,44 @@ def test_capture_dir_with_a_frame_stride_is_calibrated_on_every_other_frame(tmp_
     assert 0 < strided < every
     with pytest.raises(ConfigError, match="--frame-stride"):
         AuditConfig(frame_stride=0).validate()
+
+
+def test_an_online_log_reports_what_its_change_test_could_see(tmp_path: Path) -> None:
+    """An online solve's log: the audit row carries the median over its results of the smallest jump the test
+    could flag (the same figure as extrinsic.json's), and ``decalibrated`` False for a stable stream."""
+    import json
+    import math
+
+    from typer.testing import CliRunner
+
+    from radlog.calib.pairs_table import write_pairs
+    from radlog.cli import app
+    from radlog.geometry.radar_noise import RadarNoiseModel
+    from radlog.logio.reader import open_log
+    from radlog.logio.topics import Topic
+    from radlog.vision.intrinsics import write_ros_camera_info
+
+    sp = load_helper("radlog_tests_synth_pairs", "calib/synth_pairs.py")
+    noise = RadarNoiseModel(0.02, math.radians(0.3), math.radians(1.0))
+    s = sp.make_stream(13, duration_s=40.0, per_frame=2, noise=noise, pixel_sigma_px=1.0)
+    pairs, cam, out, ext_json = tmp_path / "p.parquet", tmp_path / "cam.yaml", tmp_path / "o.mcap", tmp_path / "e.json"
+    write_pairs(pairs, s.table)
+    write_ros_camera_info(cam, s.intrinsics)
+    args = ["solve", "--pairs", str(pairs), "--intrinsics", str(cam), "-o", str(out), "--json", str(ext_json),
+            "--online", "--window", "10s", "--step", "5s", "--sampling", "all", "--sigma-range", "0.02",
+            "--sigma-azimuth", "0.3", "--sigma-elevation", "1.0", "--pixel-sigma", "1.0"]  # fmt: skip
+    res = CliRunner().invoke(app, args)
+    assert res.exit_code == 0, res.output
+    with open_log(str(out)) as reader:
+        figures = [m.decode().detectable_rotation_deg for m in reader.messages([Topic.CALIB_RESULT])]
+    known = [v for v in figures if not math.isnan(v)]
+    assert known and len(known) < len(figures)  # unknown while the test's first window fills
+    row = audit_log(str(out))
+    assert row.error is None and row.decalibrated is False
+    assert row.detectable_rotation_deg == pytest.approx(float(np.median(known)))
+    assert json.loads(ext_json.read_text())["online"]["detectable_rotation"]["windows_known"] == len(known)
+    assert audit_table([row]).schema["detectable_rotation_deg"] == pl.Float64
+    # a batch log has no online results: null
+    batch = tmp_path / "b.mcap"
+    assert CliRunner().invoke(app, [*args[:5], "-o", str(batch), "--json", str(tmp_path / "b.json")]).exit_code == 0
+    assert audit_log(str(batch)).detectable_rotation_deg is None
