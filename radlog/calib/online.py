@@ -388,6 +388,13 @@ def _axis_ratios(x: FloatArray, cov: FloatArray) -> FloatArray:
         return np.where(var > 0, x * x / np.where(var > 0, var, 1.0), np.nan)
 
 
+def _clipped(x: FloatArray, d2: float, cap: float | None) -> FloatArray:
+    """``x`` shrunk along itself to ``d² = cap`` when its ``d2`` exceeds ``cap`` (None: never)."""
+    if cap is not None and math.isfinite(d2) and d2 > cap:
+        return x * math.sqrt(cap / d2)
+    return x
+
+
 def _pinv_sym(c: FloatArray) -> FloatArray:
     """Inverse of a symmetric PSD matrix (Cholesky), its pseudo-inverse where singular (zero rows: no data)."""
     s = 0.5 * (c + c.T)
@@ -605,13 +612,11 @@ class ChangeDetector:
         latest = list(reversed(self._window))
         for m in range(1, len(latest) + 1):
             a = a + latest[m - 1][2]
-            f2 = self._win_scales.get(m, np.ones(d)) if m >= 2 else np.ones(d)
+            f2 = self._window_scale(m)
             cap = self._clip_level(m, f2)
             v = np.zeros(d)
             for _t, xk, ik, d2k in latest[:m]:
-                if cap is not None and math.isfinite(d2k) and d2k > cap:
-                    xk = xk * math.sqrt(cap / d2k)
-                v = v + ik @ xk
+                v = v + ik @ _clipped(xk, d2k, cap)
             a_inv = _pinv_sym(a)
             cov_z = a_inv + cov_ref
             z = a_inv @ v
@@ -627,6 +632,11 @@ class ChangeDetector:
             self._update_window_scales()
         self._detectable = self._detectable_now(cov_ref)
         return best, best_m
+
+    def _window_scale(self, m: int) -> FloatArray:
+        """``f_m [D]``, the window scales of a window of ``m`` blocks (1 for one block, or before they are learnt)."""
+        d = self.config.dof
+        return self._win_scales.get(m, np.ones(d)) if m >= 2 else np.ones(d)
 
     def _clip_level(self, m: int, window_scales: FloatArray) -> float | None:
         """The ``d²`` at which a block's deviation is clipped in a window of ``m`` blocks (None: no clipping).
@@ -654,46 +664,41 @@ class ChangeDetector:
         if len(self._window) < cfg.glr_blocks:
             return math.nan, nan3
         d = cfg.dof
+        infos = [ik for _t, _x, ik, _d2 in self._window]
+        precisions = [_pinv_sym(_pinv_sym(ik) + cov_ref) for ik in infos]  # (Σ_k + Σ_ref)⁻¹: a block's d² per δ²
         windows = []
         for m in range(1, cfg.glr_blocks + 1):
-            infos = [ik for _t, _x, ik, _d2 in self._window[-m:]]
-            f2 = self._win_scales.get(m, np.ones(d)) if m >= 2 else np.ones(d)
-            c_inv = _pinv_sym((_pinv_sym(np.sum(infos, axis=0)) + cov_ref) * np.outer(np.sqrt(f2), np.sqrt(f2)))
-            windows.append((infos, f2, c_inv))
-        x, y, z = (
-            min(self._rotation_to_alarm(np.eye(d)[j], infos, cov_ref, c_inv, f2) for infos, f2, c_inv in windows)
-            for j in range(3)
-        )
+            f2 = self._window_scale(m)
+            a_inv = _pinv_sym(np.sum(infos[-m:], axis=0))
+            c_inv = _pinv_sym((a_inv + cov_ref) * np.outer(np.sqrt(f2), np.sqrt(f2)))
+            windows.append((infos[-m:], precisions[-m:], a_inv, c_inv, self._clip_level(m, f2)))
+        x, y, z = (min(self._rotation_to_alarm(np.eye(d)[j], *w) for w in windows) for j in range(3))
         return max(x, y), (x, y, z)
 
     def _rotation_to_alarm(
         self,
         direction: FloatArray,
         infos: list[FloatArray],
-        cov_ref: FloatArray,
+        precisions: list[FloatArray],
+        a_inv: FloatArray,
         c_inv: FloatArray,
-        window_scales: FloatArray,
+        cap: float | None,
     ) -> float:
         """The smallest rotation (deg) along ``direction [D]`` (a unit rotation axis, zero translation part) that,
-        present in every block of a window with the blocks' scaled information ``infos`` (``[D, D]`` each), would
-        raise the window's GLR to the threshold: ``G(δ) = zᵀ C⁻¹ z`` with ``z = A⁻¹ Σ I_k x_k``, each block's
-        ``x_k = δ u`` clipped as :meth:`_glr` clips it (:meth:`_clip_level`).  Without clipping,
-        ``δ = √(h / uᵀ C⁻¹ u)``; with it, G saturates, and a direction whose saturated G stays below the
-        threshold gives ``inf``.  The blocks of a future jump are taken to be as informative as these."""
-        cfg = self.config
-        h = cfg.glr_level
+        present in every block of a window with the blocks' scaled information ``infos`` (``[D, D]`` each, summed:
+        ``A``, ``a_inv`` its inverse), would raise the window's GLR to the threshold: ``G(δ) = zᵀ C⁻¹ z``
+        (``c_inv``) with ``z = A⁻¹ Σ I_k x_k``, each block's ``x_k = δ u`` clipped as :meth:`_glr` clips it: at
+        ``cap`` (:meth:`_clip_level`) on its ``d²_k = δ² uᵀ P_k u`` (``precisions``: ``P_k = (Σ_k + Σ_ref)⁻¹``).
+        Without clipping, ``δ = √(h / uᵀ C⁻¹ u)``; with it, G saturates, and a direction whose saturated G stays
+        below the threshold gives ``inf``.  The blocks of a future jump are taken to be as informative as these."""
+        h = self.config.glr_level
         u = np.asarray(direction, dtype=np.float64)
-        cap = self._clip_level(len(infos), window_scales)
-        a_inv = _pinv_sym(np.sum(infos, axis=0))
-        per_block = [float(u @ _pinv_sym(_pinv_sym(ik) + cov_ref) @ u) for ik in infos]  # d²_k per unit δ²
+        per_block = [float(u @ pk @ u) for pk in precisions]  # d²_k per unit δ²
 
         def g(delta: float) -> float:
             v = np.zeros(u.size)
             for ik, s_k in zip(infos, per_block, strict=True):
-                x = delta * u
-                if cap is not None and s_k * delta * delta > cap:
-                    x = x * math.sqrt(cap / (s_k * delta * delta))
-                v = v + ik @ x
+                v = v + ik @ _clipped(delta * u, s_k * delta * delta, cap)
             z = a_inv @ v
             return float(z @ c_inv @ z)
 
