@@ -261,7 +261,7 @@ class OnlineConfig:
         if self.glr_cap is not None and not (math.isfinite(self.glr_cap) and self.glr_cap > 0):
             raise InputError(f"GLR cap must be > 0, got {self.glr_cap}")
         if self.glr_clip not in ("window", "block"):
-            raise InputError(f"glr_clip must be 'window' or 'block', got '{self.glr_clip}'")
+            raise InputError(f"--glr-clip must be 'window' or 'block' (glr_clip), got '{self.glr_clip}'")
         if not (math.isfinite(self.glr_level_in_control) and 0 <= self.glr_level_in_control < self.glr_level):
             raise InputError("glr_in_control must be >= 0 and below the GLR threshold")
 
