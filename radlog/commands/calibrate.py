@@ -6,6 +6,22 @@ from typing import Annotated, Optional
 
 import typer
 
+from radlog.commands._online import (
+    CusumCapOpt,
+    CusumDriftOpt,
+    CusumThresholdOpt,
+    DetectBlockOpt,
+    GlrBlocksOpt,
+    GlrClipOpt,
+    GlrThresholdOpt,
+    OnlineOpt,
+    OnlineStatisticOpt,
+    OnlineTestOpt,
+    ReferenceOpt,
+    StepOpt,
+    WindowOpt,
+    online_config,
+)
 from radlog.commands._options import (
     CutPairsOpt,
     DiscriminatorWeightsOpt,
@@ -43,9 +59,28 @@ def calibrate(
             help="Radar detector (cfar or yolo); default: the one the discriminator was trained to pair.",
         ),
     ] = None,
-    online: Annotated[bool, typer.Option("--online", help="Windowed estimates and decalibration test.")] = False,
-    window: Annotated[str, typer.Option("--window", help="Online window (e.g. 30s).")] = "30s",
-    step: Annotated[str, typer.Option("--step", help="Online step (e.g. 5s).")] = "5s",
+    online: OnlineOpt = False,
+    window: WindowOpt = "30s",
+    step: StepOpt = "5s",
+    detect_block: DetectBlockOpt = "",
+    reference: ReferenceOpt = "running",
+    nominal: Annotated[
+        Optional[str],  # noqa: UP045
+        typer.Option(
+            "--nominal",
+            help="A nominal extrinsic.json: published on /tf_static (as radlog ingest --nominal does) and, with "
+            "--online --reference nominal, what the decalibration test compares with.",
+            metavar="JSON",
+        ),
+    ] = None,
+    online_test: OnlineTestOpt = "rotation",
+    online_statistic: OnlineStatisticOpt = "glr",
+    glr_threshold: GlrThresholdOpt = None,
+    glr_blocks: GlrBlocksOpt = None,
+    glr_clip: GlrClipOpt = "window",
+    cusum_drift: CusumDriftOpt = None,
+    cusum_threshold: CusumThresholdOpt = None,
+    cusum_cap: CusumCapOpt = None,
     sampling: Annotated[
         str,
         typer.Option(
@@ -106,9 +141,7 @@ def calibrate(
         from dataclasses import replace
 
         from radlog.calib.matching import MatchConfig
-        from radlog.calib.online import OnlineConfig
-        from radlog.commands.solve import _parse_duration_s
-        from radlog.errors import ConfigError
+        from radlog.errors import ConfigError, InputError
         from radlog.models.discriminator import load_discriminator
         from radlog.stages.calibrate import CalibrateConfig, default_solve_config, detect_config_for, run_calibrate
         from radlog.stages.ingest import IngestConfig
@@ -124,16 +157,26 @@ def calibrate(
             point_model=point_model,  # the object spreads of the covariance come from the model the matcher used
         )
         if online:
-            solve_cfg = replace(
-                solve_cfg,
-                online=replace(
-                    OnlineConfig(),
-                    window_s=_parse_duration_s(window, "--window"),
-                    step_s=_parse_duration_s(step, "--step"),
-                ),
+            online_cfg = online_config(
+                window=window,
+                step=step,
+                detect_block=detect_block,
+                reference=reference,
+                online_test=online_test,
+                online_statistic=online_statistic,
+                glr_threshold=glr_threshold,
+                glr_blocks=glr_blocks,
+                glr_clip=glr_clip,
+                cusum_drift=cusum_drift,
+                cusum_threshold=cusum_threshold,
+                cusum_cap=cusum_cap,
             )
+            if online_cfg.reference == "nominal" and nominal is None:
+                # a capture directory has no /tf_static of its own: say so before the chain runs
+                raise InputError("--reference nominal needs a nominal extrinsic: give --nominal extrinsic.json")
+            solve_cfg = replace(solve_cfg, online=online_cfg)
         cfg = CalibrateConfig(
-            ingest=IngestConfig(capture_dir=capture_dir, frame_stride=frame_stride),
+            ingest=IngestConfig(capture_dir=capture_dir, frame_stride=frame_stride, nominal=nominal),
             detect=detect_config_for(
                 camera_detector,
                 load_discriminator(weights),

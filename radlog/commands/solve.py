@@ -9,26 +9,23 @@ from typing import Annotated, Optional
 
 import typer
 
+from radlog.commands._online import (
+    CusumCapOpt,
+    CusumDriftOpt,
+    CusumThresholdOpt,
+    DetectBlockOpt,
+    GlrBlocksOpt,
+    GlrClipOpt,
+    GlrThresholdOpt,
+    OnlineOpt,
+    OnlineStatisticOpt,
+    OnlineTestOpt,
+    ReferenceOpt,
+    StepOpt,
+    WindowOpt,
+    online_config,
+)
 from radlog.commands._options import CompressionOpt, DropOpt, KeepOpt, PointModelOpt, QuietOpt, SalvageOpt
-
-
-def _parse_duration_s(text: str, option: str) -> float:
-    """``30s``, ``500ms``, ``2m``, ``1.5`` (seconds) -> seconds."""
-    from radlog.errors import InputError
-
-    t = text.strip().lower()
-    scale = 1.0
-    for suffix, factor in (("ms", 1e-3), ("s", 1.0), ("min", 60.0), ("m", 60.0), ("h", 3600.0)):
-        if t.endswith(suffix):
-            t, scale = t[: -len(suffix)], factor
-            break
-    try:
-        value = float(t) * scale
-    except ValueError as err:
-        raise InputError(f"{option}: cannot read duration '{text}' (e.g. 30s, 500ms, 2m)") from err
-    if not (math.isfinite(value) and value > 0):
-        raise InputError(f"{option}: duration must be > 0, got '{text}'")
-    return value
 
 
 def solve(
@@ -128,76 +125,23 @@ def solve(
         ),
     ] = False,
     seed: Annotated[int, typer.Option("--seed", help="RANSAC seed.")] = 0,
-    online: Annotated[
-        bool, typer.Option("--online", help="Solve over sliding windows and test for decalibration.")
-    ] = False,
-    window: Annotated[str, typer.Option("--window", help="Online window length (e.g. 30s).")] = "30s",
-    step: Annotated[str, typer.Option("--step", help="Online window step (e.g. 5s).")] = "5s",
-    detect_block: Annotated[
-        str,
-        typer.Option(
-            "--detect-block",
-            help="Length of the disjoint blocks the decalibration test solves (default: half the step).",
-        ),
-    ] = "",
-    reference: Annotated[
-        str,
-        typer.Option(
-            "--reference",
-            help="Online change test against: running (the running estimate) or nominal (/tf_static or --nominal).",
-        ),
-    ] = "running",
+    online: OnlineOpt = False,
+    window: WindowOpt = "30s",
+    step: StepOpt = "5s",
+    detect_block: DetectBlockOpt = "",
+    reference: ReferenceOpt = "running",
     nominal: Annotated[
         Optional[str],  # noqa: UP045
         typer.Option("--nominal", help="A nominal extrinsic.json for --reference nominal.", metavar="JSON"),
     ] = None,
-    online_test: Annotated[
-        str,
-        typer.Option(
-            "--online-test",
-            help="Decalibration test on: rotation (robust rotation-only block fits, 3 DOF) or pose (6-DOF blocks).",
-        ),
-    ] = "rotation",
-    online_statistic: Annotated[
-        str,
-        typer.Option(
-            "--online-statistic",
-            help="Change statistic: glr (likelihood ratio of a shift common to the latest blocks, up to "
-            "--glr-blocks) or cusum (clipped CUSUM of each block's d²).",
-        ),
-    ] = "glr",
-    glr_threshold: Annotated[
-        Optional[float],  # noqa: UP045
-        typer.Option(
-            "--glr-threshold", help="GLR alarm threshold (χ² units; default 24 for the rotation test, 31 for pose)."
-        ),
-    ] = None,
-    glr_blocks: Annotated[
-        Optional[int],  # noqa: UP045
-        typer.Option("--glr-blocks", help="GLR: longest run of latest blocks tested for a shift (default 4)."),
-    ] = None,
-    glr_clip: Annotated[
-        str,
-        typer.Option(
-            "--glr-clip",
-            help="GLR: where a block's deviation is clipped: block (at half the threshold in every window: one "
-            "block can never raise an alarm, but correlated blocks, as in a parking lot, can leave the test blind "
-            "to any jump) or window (at a level that grows with the window's length and scale: a persistent "
-            "shift stays detectable, at more false alarms on correlated streams).",
-        ),
-    ] = "window",
-    cusum_drift: Annotated[
-        Optional[float],  # noqa: UP045
-        typer.Option("--cusum-drift", help="CUSUM allowance per block (in normalised d² units; default 6)."),
-    ] = None,
-    cusum_threshold: Annotated[
-        Optional[float],  # noqa: UP045
-        typer.Option("--cusum-threshold", help="CUSUM alarm threshold (default 12)."),
-    ] = None,
-    cusum_cap: Annotated[
-        Optional[float],  # noqa: UP045
-        typer.Option("--cusum-cap", help="Most one block adds to the CUSUM (default 7: two blocks to alarm)."),
-    ] = None,
+    online_test: OnlineTestOpt = "rotation",
+    online_statistic: OnlineStatisticOpt = "glr",
+    glr_threshold: GlrThresholdOpt = None,
+    glr_blocks: GlrBlocksOpt = None,
+    glr_clip: GlrClipOpt = "window",
+    cusum_drift: CusumDriftOpt = None,
+    cusum_threshold: CusumThresholdOpt = None,
+    cusum_cap: CusumCapOpt = None,
     compression: CompressionOpt = "zstd",
     drop: DropOpt = None,
     keep: KeepOpt = None,
@@ -216,7 +160,6 @@ time.
     Exit codes: 2 bad input (pairs columns or NaNs, intrinsics that disagree with the images, unreadable files); \
 1 could not calibrate (too few pairs, degenerate geometry, no consensus).
     """
-    from radlog.calib.online import OnlineConfig
     from radlog.errors import InputError
     from radlog.geometry.pnp import SolverConfig
     from radlog.geometry.radar_noise import RadarNoiseModel
@@ -268,20 +211,19 @@ time.
     )
     online_cfg = None
     if online:
-        defaults = OnlineConfig()
-        online_cfg = OnlineConfig(
-            window_s=_parse_duration_s(window, "--window"),
-            step_s=_parse_duration_s(step, "--step"),
-            detect_block_s=_parse_duration_s(detect_block, "--detect-block") if detect_block else None,
-            reference=reference,  # type: ignore[arg-type]
-            test=online_test,  # type: ignore[arg-type]
-            cusum_drift=defaults.cusum_drift if cusum_drift is None else cusum_drift,
-            cusum_threshold=defaults.cusum_threshold if cusum_threshold is None else cusum_threshold,
-            cusum_cap=defaults.cusum_cap if cusum_cap is None else cusum_cap,
-            statistic=online_statistic,  # type: ignore[arg-type]
+        online_cfg = online_config(
+            window=window,
+            step=step,
+            detect_block=detect_block,
+            reference=reference,
+            online_test=online_test,
+            online_statistic=online_statistic,
             glr_threshold=glr_threshold,
-            glr_blocks=defaults.glr_blocks if glr_blocks is None else glr_blocks,
-            glr_clip=glr_clip,  # type: ignore[arg-type]
+            glr_blocks=glr_blocks,
+            glr_clip=glr_clip,
+            cusum_drift=cusum_drift,
+            cusum_threshold=cusum_threshold,
+            cusum_cap=cusum_cap,
         )
     cfg = SolveStageConfig(
         solver=solver,

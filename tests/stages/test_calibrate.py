@@ -366,3 +366,97 @@ def test_camera_process_wire_format_round_trips() -> None:
     cfg = json.loads(config_json(ingest, detect, "src"))
     assert _from_dict(IngestConfig, cfg["ingest"]) == ingest
     assert _from_dict(DetectStageConfig, cfg["detect"]) == detect and cfg["source"] == "src"
+
+
+def _online_options(command: str) -> set[str]:
+    """The long option names of a radlog command that configure the online solve and its decalibration test."""
+    import typer.main
+
+    group = typer.main.get_command(app)
+    cmd = group.commands[command]  # type: ignore[attr-defined]
+    names = {opt for p in cmd.params for opt in getattr(p, "opts", []) if opt.startswith("--")}
+    online = {"--online", "--window", "--step", "--detect-block", "--reference", "--nominal", "--online-test"}
+    return {n for n in names if n in online or n.startswith(("--online-", "--glr-", "--cusum-"))}
+
+
+def test_calibrate_takes_the_online_options_of_solve() -> None:
+    """calibrate --online tests for decalibration as solve --online does: the same options, a nominal included."""
+    assert _online_options("calibrate") == _online_options("solve")
+    assert {"--reference", "--nominal", "--glr-clip", "--cusum-cap", "--detect-block"} <= _online_options("calibrate")
+
+
+def test_calibrate_online_options_reach_the_chain(
+    piped: dict[str, Any], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The CLI hands --nominal to the chain's ingest (its /tf_static) and the test's options to its solve stage."""
+    import radlog.stages.calibrate as cal
+
+    seen: list[Any] = []
+
+    def fake_run(cfg: Any, **kwargs: Any) -> None:
+        seen.append(cfg)
+
+    monkeypatch.setattr(cal, "run_calibrate", fake_run)
+    monkeypatch.setattr(cal, "print_summary", lambda run: None)
+    nominal = str(piped["cap"] / "ground_truth.json")  # extrinsic.json keys: a stand-in for a user's nominal
+    args = ["calibrate", str(piped["cap"]), "--json", str(tmp_path / "x.json"), "--no-camera-process", "--online"]
+    res = CliRunner().invoke(app, [*args, "--window", "20s", "--step", "4s", "--detect-block", "1s",
+                                   "--reference", "nominal", "--nominal", nominal, "--glr-clip", "block",
+                                   "--glr-threshold", "30", "--glr-blocks", "3", "--online-statistic", "cusum",
+                                   "--cusum-cap", "5"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    (cfg,) = seen
+    assert cfg.ingest.nominal == nominal
+    online = cfg.solve.online
+    assert (online.window_s, online.step_s, online.block_s) == (20.0, 4.0, 1.0)
+    assert (online.reference, online.glr_clip, online.glr_threshold, online.glr_blocks) == ("nominal", "block", 30, 3)
+    assert (online.statistic, online.cusum_cap, online.test) == ("cusum", 5.0, "rotation")
+    seen.clear()
+    res = CliRunner().invoke(app, [*args[:-1], "--nominal", nominal])  # batch: the nominal is published only
+    assert res.exit_code == 0, res.output
+    assert seen[0].ingest.nominal == nominal and seen[0].solve.online is None
+
+
+def test_calibrate_online_bad_options_are_exit_2_before_the_chain(tmp_path: Path) -> None:
+    """A nominal reference without --nominal (a capture has no /tf_static), a bad duration or choice: exit 2 with one
+    line, before any frame is read, nothing written."""
+    out = tmp_path / "x.json"
+    base = ["calibrate", str(tmp_path), "--json", str(out), "--online"]
+    for extra, message in (
+        (["--reference", "nominal"], "--reference nominal needs a nominal extrinsic: give --nominal"),
+        (["--window", "soon"], "--window: cannot read duration 'soon'"),
+        (["--reference", "yesterday"], "--reference must be 'running' or 'nominal'"),
+        (["--glr-clip", "sometimes"], "--glr-clip"),
+    ):
+        res = CliRunner().invoke(app, [*base, *extra])
+        assert res.exit_code == 2, (extra, res.output)
+        assert message in res.stderr and len(res.stderr.strip().splitlines()) == 1
+        assert not out.exists()
+    assert _camera_children() == []
+
+
+@pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped discriminator weights")
+def test_calibrate_publishes_the_nominal_as_ingest_does(piped: dict[str, Any], tmp_path: Path) -> None:
+    """With a nominal, the chain's log carries the /tf_static radlog ingest --nominal writes (what solve's
+    --reference nominal reads), and the batch result does not change."""
+    from radlog.stages.calibrate import CalibrateConfig, run_calibrate
+    from radlog.stages.ingest import IngestConfig, run_ingest
+
+    nominal = str(piped["cap"] / "ground_truth.json")
+    ingested = tmp_path / "ingest.mcap"
+    run_ingest(IngestConfig(capture_dir=str(piped["cap"]), nominal=nominal), str(ingested), quiet=True)
+    with open_log(str(ingested)) as r:
+        (want,) = [m.decode().SerializeToString() for m in r.messages(topics={Topic.TF_STATIC})]
+    cfg = CalibrateConfig(
+        ingest=IngestConfig(capture_dir=str(piped["cap"]), nominal=nominal),
+        detect=piped["detect"],
+        match=MATCH,
+        solve=piped["solve"],
+    )
+    log, js = tmp_path / "x.mcap", tmp_path / "x.json"
+    assert piped["json"] is not None, piped.get("error")  # the fixture's capture calibrates
+    run_calibrate(cfg, json_path=str(js), output=str(log), quiet=True)
+    with open_log(str(log)) as r:
+        got = [m.decode().SerializeToString() for m in r.messages(topics={Topic.TF_STATIC})]
+    assert got == [want]
+    assert json.loads(js.read_text()) == piped["json"]
