@@ -165,19 +165,16 @@ def online_config(args: argparse.Namespace) -> Any:
 def _detectable_summary(blocks: list[Any]) -> dict[str, Any] | None:
     """The detectable rotation (the larger of camera x and y, and per camera axis) over the stable tested blocks:
     median, share of blocks where it is infinite (the test is blind there), and the share at or below 0.5°."""
-    import numpy as np
+    from radlog.calib.online import summarise_detectable
 
-    worst = np.array([b.status.detectable_rotation_deg for b in blocks if b.status is not None])
-    worst = worst[~np.isnan(worst)]
-    if worst.size == 0:
+    seen = summarise_detectable([b.status for b in blocks])
+    if seen.known == 0:
         return None
-    axes = np.array([b.status.detectable_rotation_axes_deg for b in blocks if b.status is not None])
-    axes = axes[~np.isnan(axes).any(axis=1)]
     return {
-        "median_deg": float(np.median(worst)),
-        "blind_share": float(np.mean(np.isinf(worst))),
-        "below_half_degree_share": float(np.mean(worst <= 0.5)),
-        "median_axes_deg": [float(v) for v in np.median(axes, axis=0)] if axes.size else None,
+        "median_deg": seen.median_deg,
+        "blind_share": seen.blind / seen.known,
+        "below_half_degree_share": seen.below_half_degree / seen.known,
+        "median_axes_deg": list(seen.median_axes_deg) if seen.median_axes_deg is not None else None,
     }
 
 

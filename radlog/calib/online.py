@@ -99,6 +99,7 @@ threshold.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Literal, NamedTuple
 
@@ -335,6 +336,41 @@ class ChangeStatus(NamedTuple):
     detectable_rotation_axes_deg: tuple[float, float, float] = (math.nan, math.nan, math.nan)
     """The same for a rotation about each camera axis (x right, y down, z forward: pitch, yaw and roll of the
     image; roll, about the optical axis, is the one a few objects see worst)."""
+
+
+class DetectableSummary(NamedTuple):
+    """What a run of the test could see: :attr:`ChangeStatus.detectable_rotation_deg` over some of its states."""
+
+    known: int
+    """States where the figure is known (not NaN: the test's window was full), ``inf`` ones included."""
+    blind: int
+    """Of those, the states where it is ``inf`` (no rotation about camera x or y, of any size, could raise an alarm)."""
+    median_deg: float
+    """Median over the known states (deg; ``inf`` when most are blind, NaN when none is known)."""
+    below_half_degree: int
+    """Known states where a 0.5° jump would be flagged (the figure at most 0.5°)."""
+    median_axes_deg: tuple[float, float, float] | None
+    """Median per camera axis (x, y, z) over the states where all three are known, or None."""
+
+
+def summarise_detectable(statuses: Sequence[ChangeStatus | None]) -> DetectableSummary:
+    """The :class:`DetectableSummary` of ``statuses`` (None entries, blocks or windows without a test, are skipped)."""
+    seen = [s for s in statuses if s is not None]
+    worst = np.array([s.detectable_rotation_deg for s in seen], dtype=np.float64)
+    worst = worst[~np.isnan(worst)]
+    axes = np.array([s.detectable_rotation_axes_deg for s in seen], dtype=np.float64).reshape(-1, 3)
+    axes = axes[~np.isnan(axes).any(axis=1)]
+    median_axes = None
+    if axes.size:
+        mx, my, mz = (float(v) for v in np.median(axes, axis=0))
+        median_axes = (mx, my, mz)
+    return DetectableSummary(
+        known=int(worst.size),
+        blind=int(np.count_nonzero(np.isinf(worst))),
+        median_deg=float(np.median(worst)) if worst.size else math.nan,
+        below_half_degree=int(np.count_nonzero(worst <= 0.5)),
+        median_axes_deg=median_axes,
+    )
 
 
 def pose_deviation(
@@ -1249,6 +1285,7 @@ __all__ = [
     "BlockResult",
     "ChangeDetector",
     "ChangeStatus",
+    "DetectableSummary",
     "OnlineConfig",
     "PoseEstimate",
     "RotationFit",
@@ -1259,6 +1296,7 @@ __all__ = [
     "pose_deviation",
     "robust_axis_scales",
     "solve_windows",
+    "summarise_detectable",
     "window_bounds",
     "window_covariance",
 ]

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from radlog.calib.online import OnlineConfig, PoseEstimate, WindowResult, solve_windows
+from radlog.calib.online import OnlineConfig, PoseEstimate, WindowResult, solve_windows, summarise_detectable
 from radlog.errors import CalibrationError, InputError, LogFormatError
 from radlog.fsutil import atomic_write_text, check_writable
 from radlog.geometry.extrinsic_io import Extrinsic, from_frame_transform, save_extrinsic, to_frame_transform
@@ -246,14 +246,11 @@ def detectable_summary(windows: list[WindowResult]) -> dict[str, Any]:
     the smallest rotation jump it would flag within its horizon (:attr:`ChangeStatus.detectable_rotation_deg`;
     None when it is infinite in most of them), and in how many windows the test was blind (no rotation about camera
     x or y, of any size, could raise an alarm)."""
-    values = [w.change.detectable_rotation_deg for w in windows if w.change is not None]
-    known = np.array([v for v in values if not math.isnan(v)], dtype=np.float64)
-    blind = int(np.count_nonzero(np.isinf(known)))
-    median = float(np.median(known)) if known.size else math.nan
+    seen = summarise_detectable([w.change for w in windows])
     return {
-        "median_deg": median if math.isfinite(median) else None,
-        "windows_known": int(known.size),
-        "windows_blind": blind,
+        "median_deg": seen.median_deg if math.isfinite(seen.median_deg) else None,
+        "windows_known": seen.known,
+        "windows_blind": seen.blind,
     }
 
 

@@ -487,3 +487,26 @@ def test_solve_windows_reports_failed_windows_and_fails_when_none_solves() -> No
     a = pairs_arrays(validate_pairs(s.table))
     with pytest.raises(CalibrationError, match="no window"):
         solve_windows(a.timestamp_ns, a.points_radar, a.uv_px, s.intrinsics, SOLVER, OnlineConfig(2.0, 1.0))
+
+
+def test_summarise_detectable_counts_known_blind_and_half_degree_states() -> None:
+    """NaN states (window not full) are not known; inf ones are known and blind; None entries are skipped."""
+    from radlog.calib.online import ChangeStatus, summarise_detectable
+
+    def status(deg: float, axes: tuple[float, float, float]) -> ChangeStatus:
+        return ChangeStatus(0.0, 0.0, 0.0, 0.0, False, False, None, None, 1.0, deg, axes)
+
+    nan = math.nan
+    states = [
+        None,
+        status(nan, (nan, nan, nan)),
+        status(0.4, (0.3, 0.4, 1.0)),
+        status(0.6, (0.5, 0.6, 2.0)),
+        status(math.inf, (math.inf, 0.7, math.inf)),
+    ]
+    seen = summarise_detectable(states)
+    assert (seen.known, seen.blind, seen.below_half_degree) == (3, 1, 1)
+    assert seen.median_deg == pytest.approx(0.6)
+    assert seen.median_axes_deg == pytest.approx((0.5, 0.6, 2.0))
+    empty = summarise_detectable([None, status(nan, (nan, nan, nan))])
+    assert empty.known == 0 and math.isnan(empty.median_deg) and empty.median_axes_deg is None
