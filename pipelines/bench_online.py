@@ -33,6 +33,10 @@ How the logs of the figures in ``radlog/calib/online.py`` were made (nice -n 10;
     radlog simulate --scenario decalibration --seconds 60 --seed 3004 --decal-time 35 \\
         --decal-rotation 0.2,-0.3,0.35 --decal-translation 0,0,0 -q decal3004          # 2 min
     radlog calibrate decal3004 --json decal3004.extrinsic.json -o decal3004.chain.mcap  # 5 min
+    # seeds 3005-3008 the same way, each a 0.5 deg jump (roll,pitch,yaw) in another direction:
+    #   3005 0,0.35,-0.35   3006 -0.3,0,0.4   3007 0.25,0.25,0.35   3008 0,-0.5,0
+    python pipelines/bench_online.py decal3004:decal3004.chain.mcap ... decal3008:decal3008.chain.mcap
+    python pipelines/bench_online.py decal3004:decal3004.chain.mcap ... --plant 2 --plant-lead 19.5
     # 10 stable street minutes, cheap: camera and radar at 10 Hz (frameCfg periodicity 100 ms in a copy of
     # the default radar.cfg), the built-in camera detector's 1280x720
     radlog simulate --scenario street --seconds 600 --seed 2101 --fps 10 --radar-config radar10hz.cfg street2101
@@ -118,15 +122,22 @@ def bench_case(capture: Path | None, pairs_path: Path, args: argparse.Namespace)
         )
     solver = default_solve_config().solver
     sigmas = None if (args.no_sigmas or a.sigmas is None) else a.sigmas[keep]
+    biases = None
+    if track_ids is not None and cfg.object_biases:  # the objects' shared offsets, as radlog solve builds them
+        from radlog.stages.solve import SolveStageConfig, _object_biases
+
+        biases = _object_biases(df, np.flatnonzero(keep), track_ids, a.sigmas, SolveStageConfig())
     if args.plant is not None:
         decal = gt.get("decalibration")
         t_a, t_b = int(t_ns.min()), int(t_ns.max()) + 1
         segments = [(t_a, int(decal["t_ns"])), (int(decal["t_ns"]) + round(2.5e9), t_b)] if decal else [(t_a, t_b)]
         if nominal is not None and decal:  # after the jump the nominal is wrong: plant before it only
             segments = segments[:1]
-        return plant_case(name, t_ns, pts, uv, sigmas, track_ids, segments, intr, solver, cfg, nominal, args)
+        return plant_case(name, t_ns, pts, uv, sigmas, track_ids, biases, segments, intr, solver, cfg, nominal, args)
     start = time.monotonic()
-    blocks = detect_changes(t_ns, pts, uv, intr, solver, cfg, nominal=nominal, track_ids=track_ids, sigmas=sigmas)
+    blocks = detect_changes(
+        t_ns, pts, uv, intr, solver, cfg, nominal=nominal, track_ids=track_ids, sigmas=sigmas, object_biases=biases
+    )
     wall_s = time.monotonic() - start
     return score_case(name, gt, cfg, t_ns, blocks, wall_s, args.trace)
 
@@ -152,6 +163,8 @@ def online_config(args: argparse.Namespace) -> Any:
         "glr_in_control": args.glr_in_control,
         "glr_clip": args.glr_clip,
         "track_debias": False if args.no_debias else (True if args.debias else None),
+        "object_biases": True if args.object_biases else (False if args.no_object_biases else None),
+        "scale_floor": args.scale_floor,
         "base_collinearity_ratio": args.base_collinearity,
     }
     cfg = replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
@@ -242,6 +255,7 @@ def plant_case(
     uv: Any,
     sigmas: Any,
     track_ids: Any,
+    biases: Any,
     segments: list[tuple[int, int]],
     intr: Any,
     solver: Any,
@@ -293,6 +307,7 @@ def plant_case(
                 nominal=nominal,
                 track_ids=None if track_ids is None else track_ids[sel],
                 sigmas=None if sigmas is None else sigmas[sel],
+                object_biases=None if biases is None else biases.select(sel),
             )
             alarms = [b for b in blocks if b.status is not None and b.status.alarm]
             early = [b for b in alarms if b.end_ns <= t_jump]
@@ -353,6 +368,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--glr-clip", choices=("block", "window"), help="where the GLR clips a block (OnlineConfig)")
     ap.add_argument("--base-collinearity", type=float, help="collinearity limit of the running base solve")
     ap.add_argument("--debias", action="store_true", help="track debiasing (camera_object_id) on")
+    ap.add_argument("--object-biases", action="store_true", help="blocks' covariance with the objects' offsets")
+    ap.add_argument("--scale-floor", type=float, help="least noise scale c (OnlineConfig.scale_floor)")
+    ap.add_argument("--no-object-biases", action="store_true", help="blocks' covariance without them")
     ap.add_argument("--no-debias", action="store_true", help="no track debiasing (track ids ignored by the test)")
     ap.add_argument("--no-sigmas", action="store_true", help="ignore the pairs' sigma_* columns (noise model only)")
     ap.add_argument("--min-block-pairs", type=int)

@@ -26,9 +26,16 @@ is shared by all its pairs and persists over blocks.  What keeps the test honest
 
 * **per-pair sigmas**: the blocks (and the base solve) weight each pair by its own 1σ (the pairs table's
   ``sigma_*`` columns, from the matcher's point model: a car's box centre scatters ten times a person's);
+* **object biases** (``object_biases``, with the pairs' objects and offset spreads: ``radlog solve`` gives the
+  camera tracks and the point model's ``bias_*``, as for the batch covariance): each block's covariance carries
+  the offsets its objects' pairs share (:func:`fit_rotation`), so that a block of a near person and a turning car
+  counts for what their offsets leave — tens of px for a person at 5 m — and not for a hundred independent pairs;
+  which blocks deserve less trust then follows from each block's own objects, where one scale for all blocks
+  (below) can only give the average;
 * **per-axis self-normalisation**: ``d²_k = ξ_kᵀ (D (Σ_k + Σ_ref) D)⁻¹ ξ_k`` with
-  ``D = diag(√ĉ_j)``, ``ĉ_j ≥ 1`` the robust scale (:func:`robust_axis_scales`) of ``ξ_kj² / Σ_k,jj`` over the
-  blocks seen in control
+  ``D = diag(√ĉ_j)``, ``ĉ_j`` the robust scale (:func:`robust_axis_scales`) of ``ξ_kj² / Σ_k,jj`` over the
+  blocks seen in control, at least ``scale_floor`` (1 for blocks without object biases, 0.3 with them: a block's
+  deviation from a reference of the same objects holds less of their offsets than whole objects' spreads say)
   (the reference blocks about their median, leave-one-out corrected, then every block tested while in control):
   the data, not the noise model, sets the scale of each axis (outlier blocks are clipped);
 * **the statistic** (``statistic``):
@@ -67,22 +74,30 @@ in every trial, one of half of it in none (tests).
 ``window``) caps a window's ``G_m`` for a shift common to its blocks at about ``glr_cap · h · m / f_m``: once the
 window scale ``f_m`` of correlated blocks exceeds ``m · glr_cap`` (2 for 4 blocks), no jump of any size can raise
 an alarm.  That happened in the parking lot: on decalibration seed 3004 the block clip was blind on every axis
-in every block (``ĉ`` 11.7), and jumps of 5° planted there were not found.  The window clip bounds one block's
-share of ``G_m`` by ``glr_cap · h`` whatever ``f_m``, and a common shift stays visible.  Its price: on the
-street-like synthetic stream of the tests it raises 2 alarms in 10 minutes where the block clip raises none.
+in every block (``ĉ`` 11.7, before the object biases), and jumps of 5° planted there were not found.  The window
+clip bounds one block's share of ``G_m`` by ``glr_cap · h`` whatever ``f_m``, and a common shift stays visible.
+Its price: on the street-like synthetic stream of the tests it raises 2 alarms in 10 minutes where the block clip
+raises none (none either with the stream's object biases given).
 
 What the test reaches on the real chain (``pipelines/bench_online.py``, its docstring has the commands), with the
-shipped discriminator, window clip (block clip):
+shipped discriminator and point model (in brackets: without object biases, the test before them):
 
-* 10 stable street minutes (seed 2101): no false alarm in 577.5 s tested (none either way); jumps planted into
-  those pairs are found within 10 s in 25 (20) of 106 trials at 0.5°, 106 (104) at 1°, 106 (106) at 2°; the
-  test could flag a 0.48° rotation about camera x or y there (median over blocks; x 0.48°, y 0.45°, roll 1.35°);
-* parking-lot decalibration seed 3004 (a 0.5° jump at 35 s): not found.  The test could flag 1.1° about camera x,
-  1.6° about y, 3.7° in roll there (the block clip: nothing, of any size); of jumps planted 19.5 s into it, 2 of
-  2 at 5° were found (block clip: 0), 0 of 2 at 2°.  A 0.5° jump is below what 10 s of these pairs hold: a 2.5 s
-  block's rotation scatters by 0.3–0.5° about the truth (box centre ≠ scattering centre, radar elevation noise),
-  consecutive blocks are correlated, and a parking-lot minute's 2–3 objects make that scatter theirs (the scale
-  ĉ settles at 4–15 there, at 1.3–1.6 on the street).
+* 10 stable street minutes (seed 2101): no false alarm in 577.5 s tested (none), none against a nominal either;
+  jumps planted into those pairs are found within 10 s in 35 (25) of 106 trials at 0.5°, 105 (106) at 1°, 106
+  (106) at 2°; the test could flag a 0.47° rotation about camera x or y there (median over blocks; x 0.40°,
+  y 0.47°, roll 1.14°), and a jump that size is found in a third of the trials;
+* eight stable parking-lot minutes (seeds 0–7, 4.6 min tested): 1 false alarm (1, on the same seed); jumps planted
+  35 s into them (radar yaw and pitch, 16 trials) are found within 10 s in 2 (1) at 0.5°, 7 (6) at 1°, 14 (12)
+  at 2°, 16 (14) at 3°, and no trial alarmed before its jump (2); the test could flag 0.6–1.7° about camera x or y
+  there (median over blocks, per seed);
+* parking-lot decalibration seeds 3004–3008 (a 0.5° jump at 35 s in five directions): none found (none).  The
+  test could flag 0.6–1.1° about camera x, 0.8–2.2° about y there.  A 0.5° jump is below what 10 s of these
+  pairs hold: a 2.5 s block's rotation scatters by 0.3–1.7° about the truth (box centre ≠ scattering centre,
+  radar elevation noise), and a parking-lot minute's two moving objects — a person and a car, whose offsets wander
+  as the car turns and the person walks — make that scatter theirs.  Per-track debiasing (``track_debias``) and
+  weighting each track by its own scatter did not change that on seed 3004 (the only long-lived track, a parked
+  car the image border cuts, moves by 6.5 px at the jump against 3–4 px of block-to-block wander: about 3σ over
+  four blocks, short of the threshold).
 
 Reference ``running``: the coordinate-wise median of the first ``reference_blocks`` blocks and then of the
 in-control blocks since the last alarm — robust to a wild block that claims a
@@ -134,6 +149,9 @@ _WINDOW_SCALE_PRIOR = 10.0
 
 #: GLR window scales f_m: the latest this many in-control windows of each length set them.
 _WINDOW_HISTORY = 120
+
+#: The least noise scale ĉ of blocks whose covariance carries their objects' offsets (OnlineConfig.scale_floor).
+OBJECT_BIAS_SCALE_FLOOR = 0.3
 
 #: Median of the χ² distribution with 1 degree of freedom.
 _CHI2_1_MEDIAN = 0.4549364
@@ -213,6 +231,16 @@ class OnlineConfig:
     each block's weight decaying by ``exp(−block / memory)`` per block."""
     track_min_pairs: int = 15
     """A track's pairs are used once its bias rests on at least this many pairs (exponentially forgotten)."""
+    object_biases: bool = True
+    """Rotation test, given the pairs' objects and offset spreads (``radlog solve``: camera tracks and the point
+    model's ``bias_*``, as the batch covariance uses them; ``--no-object-biases`` drops both): each block's
+    covariance carries the offsets its objects' pairs share (:func:`fit_rotation`), so that a block of two near
+    objects counts for what their offsets leave, not for a hundred independent pairs (module docstring)."""
+    scale_floor: float | None = None
+    """The least noise scale ``ĉ_j`` (``self_normalise``); None = 1 for blocks without object biases (each block
+    counts for at most what its noise model says), 0.3 for blocks with them (the spreads are those of whole
+    objects, and a block's deviation from a reference of the same objects holds less of them: the in-control
+    blocks may shrink the scale, to no less than 0.3, a guard against a scale a few blocks set low by chance)."""
     fit_prior_deg: float | None = 2.0
     """Rotation fit: 1σ of a zero-mean Gaussian prior on each block's ``δω`` (deg).  A block of two or three
     objects barely sees the roll about the optical axis; unregularised, that direction wanders by tens of
@@ -247,6 +275,8 @@ class OnlineConfig:
             raise InputError(f"fit_iterations must be >= 1, got {self.fit_iterations}")
         if not (math.isfinite(self.track_memory_s) and self.track_memory_s > 0) or self.track_min_pairs < 1:
             raise InputError("track_memory_s must be > 0 and track_min_pairs >= 1")
+        if self.scale_floor is not None and not (math.isfinite(self.scale_floor) and self.scale_floor > 0):
+            raise InputError(f"scale_floor must be > 0, got {self.scale_floor}")
         if self.fit_prior_deg is not None and not (math.isfinite(self.fit_prior_deg) and self.fit_prior_deg > 0):
             raise InputError(f"fit_prior_deg must be > 0, got {self.fit_prior_deg}")
         if self.base_collinearity_ratio is not None and not (
@@ -596,7 +626,8 @@ class ChangeDetector:
         if not self.config.self_normalise or not self._history:
             self._scales = np.ones(self.config.dof)
             return
-        self._scales = np.maximum(1.0, robust_axis_scales(np.stack(self._history)))
+        floor = 1.0 if self.config.scale_floor is None else self.config.scale_floor
+        self._scales = np.maximum(floor, robust_axis_scales(np.stack(self._history)))
 
     def update(self, est: PoseEstimate, window_start_ns: int | None = None) -> ChangeStatus:
         """Feed one block's estimate (in time order); ``window_start_ns`` (the block's start) lets a running
@@ -887,6 +918,7 @@ def fit_rotation(
     inflate_by_chi2: bool = True,
     prior_sigma_rad: float | None = None,
     sigmas: npt.ArrayLike | None = None,
+    object_biases: ObjectBiases | None = None,
 ) -> RotationFit:
     """Fit the rotation ``exp([δω]×) · R_base`` to radar points ``[N, 3]`` (m; z NaN = no elevation, taken at 0
     with the solver's no-elevation prior as its error) and pixels ``uv_px [N, 2]``, translation fixed at
@@ -899,6 +931,10 @@ def fit_rotation(
     ``(H + P)⁻¹ H (H + P)⁻¹`` (``H`` the inliers' information, ``P = I / σ²``), what ``δω`` scatters by when
     nothing changed.  ``sigmas [N, 5]`` (range m, azimuth rad, elevation rad, u px, v px; NaN = the solver's
     model), the pairs table's ``sigma_*`` columns, weight each pair by its own errors, as the batch solver does.
+    ``object_biases`` (one entry per pair) add to the covariance the offsets the pairs of one object share, as in
+    the batch solve (:class:`~radlog.geometry.pnp.ObjectBiases`): ``(H + P)⁻¹ (H + Σ_k B_k B_kᵀ) (H + P)⁻¹``,
+    ``B_k [3, 5]`` the response of the normal equations to object ``k``'s five offsets (1σ each) — a block of
+    two near objects then holds what their offsets leave, not what its hundred pairs would as independent ones.
     Raises :class:`CalibrationError` with fewer than ``min_inliers`` inliers or a singular fit.
     """
     p = np.asarray(points_radar, dtype=np.float64).reshape(-1, 3).copy()
@@ -936,6 +972,7 @@ def fit_rotation(
                 pick(1, noise.sigma_azimuth_rad),
                 sig_el,
             )
+    has_el = np.isfinite(p[:, 2])
     p[:, 2] = np.where(np.isnan(p[:, 2]), 0.0, p[:, 2])
     if solver.radar_noise is None:
         gate2 = (solver.inlier_threshold_px / solver.pixel_sigma_px) ** 2
@@ -946,6 +983,11 @@ def fit_rotation(
     omega = np.zeros(3)
 
     def linearise(om: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        e, a, s2, _w, _d = linearise_full(om)
+        return e, a, s2
+
+    def linearise_full(om: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Whitened residuals [N, 2], Jacobians [N, 2, 3], squared norms [N], whitening [N, 2, 2], ∂uv/∂p [N, 2, 3]."""
         pj = projection_jacobians(p, rotvec_to_matrix(om) @ r_base, t_base, cam)
         sigma = np.zeros((p.shape[0], 2, 2))
         sigma[:, 0, 0] = pix_var[:, 0]
@@ -959,7 +1001,7 @@ def fit_rotation(
         a = np.einsum("nij,njk->nik", w, pj.d_uv_d_pose[:, :, :3])
         a[~ok] = 0.0
         s2 = np.where(ok, np.sum(e * e, axis=1), np.inf)
-        return e, a, s2
+        return e, a, s2, w, np.where(ok[:, None, None], pj.d_uv_d_point_radar, 0.0)
 
     for it in range(iterations):
         e, a, s2 = linearise(omega)
@@ -976,7 +1018,7 @@ def fit_rotation(
         omega = matrix_to_rotvec(rotvec_to_matrix(step) @ rotvec_to_matrix(omega))
         if float(np.linalg.norm(step)) < 1e-9:
             break
-    e, a, s2 = linearise(omega)
+    e, a, s2, w_final, d_uv_d_p = linearise_full(omega)
     inl = np.flatnonzero(s2 <= gate2).astype(np.int64)
     if inl.size < max(min_inliers, 2):
         raise CalibrationError(f"rotation fit: only {inl.size} of {p.shape[0]} pairs within the gate")
@@ -985,11 +1027,62 @@ def fit_rotation(
         h_inv = np.linalg.inv(h + prior)
     except np.linalg.LinAlgError as err:
         raise CalibrationError(f"rotation fit is singular on {inl.size} inliers") from err
-    cov = h_inv @ h @ h_inv
+    meat = h
+    if object_biases is not None:
+        meat = h + _object_bias_meat(object_biases, inl, p, has_el, a, w_final, d_uv_d_p)
+    cov = h_inv @ meat @ h_inv
     chi2 = float(np.sum(s2[inl])) / max(2 * inl.size - 3, 1)
     if inflate_by_chi2:
         cov = cov * max(1.0, chi2)
     return RotationFit(omega, np.asarray(cov, dtype=np.float64), inl, chi2)
+
+
+def _object_bias_meat(
+    biases: ObjectBiases,
+    inl: IntArray,
+    points_radar: FloatArray,
+    has_elevation: npt.NDArray[np.bool_],
+    a: FloatArray,
+    whiten: FloatArray,
+    d_uv_d_point: FloatArray,
+) -> FloatArray:
+    """``Σ_k B_k B_kᵀ [3, 3]`` over the objects of the inliers ``inl``: ``B_k = Σ_{i∈k} a_iᵀ W_i ∂uv_i σ_i`` for
+    the five offsets (radar point along the horizontal line of sight, across it, up — m, radar frame — and the
+    pixel along u and v), ``a_i`` the whitened Jacobian, ``W_i`` the whitening; a negative group is an object of
+    its own; a row without elevation has no height offset (its height is free)."""
+    group = np.asarray(biases.group, dtype=np.int64)[inl]
+    sig = np.column_stack(
+        [np.asarray(x, dtype=np.float64)[inl] for x in (biases.radial_m, biases.tangential_m, biases.height_m,
+                                                         biases.u_px, biases.v_px)]
+    )  # fmt: skip
+    sig[~has_elevation[inl], 2] = 0.0
+    p = points_radar[inl]
+    az = np.arctan2(p[:, 0], p[:, 1])
+    n = inl.size
+    radial = np.stack([np.sin(az), np.cos(az), np.zeros(n)], axis=-1)
+    across = np.stack([np.cos(az), -np.sin(az), np.zeros(n)], axis=-1)
+    up = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (n, 3))
+    jp = d_uv_d_point[inl]
+    d_uv = np.stack(
+        [
+            np.einsum("nij,nj->ni", jp, radial),
+            np.einsum("nij,nj->ni", jp, across),
+            np.einsum("nij,nj->ni", jp, up),
+            np.broadcast_to(np.array([1.0, 0.0]), (n, 2)),
+            np.broadcast_to(np.array([0.0, 1.0]), (n, 2)),
+        ],
+        axis=1,
+    )  # [n, 5, 2]: pixel change per unit offset
+    de = np.einsum("nij,ndj->ndi", whiten[inl], d_uv) * np.nan_to_num(sig)[:, :, None]  # whitened, per 1σ
+    response = np.einsum("nig,ndi->ndg", a[inl], de)  # [n, 5, 3]
+    own = group < 0
+    meat = np.einsum("ndg,ndh->gh", response[own], response[own])
+    if np.any(~own):
+        groups, index = np.unique(group[~own], return_inverse=True)
+        summed = np.zeros((groups.size, 5, 3))
+        np.add.at(summed, index, response[~own])
+        meat = meat + np.einsum("kdg,kdh->gh", summed, summed)
+    return np.asarray(meat, dtype=np.float64)
 
 
 # ------------------------------------------------------------------------------------------------------------
@@ -1068,6 +1161,7 @@ def detect_changes(
     nominal: PoseEstimate | None = None,
     track_ids: npt.ArrayLike | None = None,
     sigmas: npt.ArrayLike | None = None,
+    object_biases: ObjectBiases | None = None,
 ) -> list[BlockResult]:
     """Run the change-point test over the disjoint detection blocks of the pairs (module docstring).
 
@@ -1086,6 +1180,9 @@ def detect_changes(
     if sig is not None and sig.shape[0] != t.shape[0]:
         raise InputError(f"sigmas must have shape [{t.shape[0]}, 5], got {list(sig.shape)}")
     debias = online.track_debias and online.test == "rotation" and ids is not None
+    block_biases = object_biases if (online.object_biases and online.test == "rotation") else None
+    if block_biases is not None and online.scale_floor is None:
+        online = replace(online, scale_floor=OBJECT_BIAS_SCALE_FLOOR)
     block_solver = replace(solver, sampling="all") if online.detect_all_pairs else solver
     cam = as_camera_model(intrinsics)  # type: ignore[arg-type]
     detector = ChangeDetector(online, nominal)
@@ -1153,6 +1250,7 @@ def detect_changes(
                 inflate_by_chi2=online.inflate_by_chi2,
                 prior_sigma_rad=None if online.fit_prior_deg is None else math.radians(online.fit_prior_deg),
                 sigmas=None if sig is None else sig[rows],
+                object_biases=None if block_biases is None else block_biases.select(rows),
             )
         except CalibrationError:
             return None, rows
@@ -1238,7 +1336,18 @@ def solve_windows(
     vr = None if velocities_radar_mps is None else np.asarray(velocities_radar_mps, dtype=np.float64)
     vp = None if velocities_px_per_s is None else np.asarray(velocities_px_per_s, dtype=np.float64)
     sig = None if sigmas is None else np.asarray(sigmas, dtype=np.float64).reshape(-1, 5)
-    blocks = detect_changes(t, p, uv, intrinsics, solver, online, nominal=nominal, track_ids=track_ids, sigmas=sig)
+    blocks = detect_changes(
+        t,
+        p,
+        uv,
+        intrinsics,
+        solver,
+        online,
+        nominal=nominal,
+        track_ids=track_ids,
+        sigmas=sig,
+        object_biases=object_biases,
+    )
     if blocks_out is not None:
         blocks_out.extend(blocks)
     next_block = 0

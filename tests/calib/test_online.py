@@ -31,7 +31,7 @@ from radlog.calib.online import (
 from radlog.calib.pairs_table import pairs_arrays, validate_pairs
 from radlog.errors import CalibrationError, InputError
 from radlog.geometry.metrics import rotation_error_deg
-from radlog.geometry.pnp import SolverConfig
+from radlog.geometry.pnp import ObjectBiases, SolverConfig
 from radlog.geometry.projection import project_camera_points
 from radlog.geometry.radar_noise import RadarNoiseModel, perturb_spherical
 from radlog.geometry.se3 import rotvec_to_matrix
@@ -400,9 +400,23 @@ def _track_stream(
     return TrackStream(t_ns, p_meas[inside], uv[inside], r, t_cr, jump_ns, track_ids)
 
 
-def _alarms(stream: TrackStream, cfg: OnlineConfig) -> list[int]:
+def _stream_biases(stream: TrackStream) -> ObjectBiases:
+    """The offsets each track of :func:`_track_stream` shares, as its generator draws them (pixel 5 px, 12 px)."""
+    n = stream.t_ns.size
+    zero = np.zeros(n)
+    return ObjectBiases(stream.track_ids, zero, zero, zero, np.full(n, 5.0), np.full(n, 12.0))
+
+
+def _alarms(stream: TrackStream, cfg: OnlineConfig, object_biases: ObjectBiases | None = None) -> list[int]:
     blocks = detect_changes(
-        stream.t_ns, stream.points_radar, stream.uv_px, default_camera(), TRACK_SOLVER, cfg, track_ids=stream.track_ids
+        stream.t_ns,
+        stream.points_radar,
+        stream.uv_px,
+        default_camera(),
+        TRACK_SOLVER,
+        cfg,
+        track_ids=stream.track_ids,
+        object_biases=object_biases,
     )
     return [b.end_ns for b in blocks if b.status is not None and b.status.alarm]
 
@@ -439,13 +453,57 @@ def test_fit_rotation_weights_each_pair_by_its_own_sigmas() -> None:
         fit_rotation(*args, sigmas=sig[:-1])
 
 
+def test_fit_rotation_covariance_carries_what_the_pairs_of_one_object_share() -> None:
+    """The objects' offsets widen a block's covariance (not its estimate), more when the pairs share them than
+    when each pair is an object of its own; zero spreads change nothing."""
+    s = _track_stream(7, duration_s=5.0)
+    cam = default_camera()
+    args = (s.points_radar, s.uv_px, cam, s.R_camera_radar, s.t_camera_radar_m, TRACK_SOLVER)
+    plain = fit_rotation(*args)
+    shared = _stream_biases(s)
+    own = shared._replace(group=np.full(s.t_ns.size, -1, dtype=np.int64))
+    zero = shared._replace(u_px=np.zeros(s.t_ns.size), v_px=np.zeros(s.t_ns.size))
+    with_shared, with_own, with_zero = (fit_rotation(*args, object_biases=b) for b in (shared, own, zero))
+    assert np.allclose(with_shared.delta_rotvec_rad, plain.delta_rotvec_rad)
+    np.testing.assert_allclose(with_zero.covariance, plain.covariance, rtol=1e-9, atol=1e-15)
+    assert np.all(np.linalg.eigvalsh(with_shared.covariance - with_own.covariance) > -1e-12)
+    assert np.all(np.linalg.eigvalsh(with_own.covariance - plain.covariance) > -1e-12)
+    yaw = [math.degrees(math.sqrt(f.covariance[1, 1])) for f in (plain, with_own, with_shared)]
+    assert yaw[2] > 2 * yaw[0] and yaw[1] < yaw[2], yaw  # a handful of tracks: their offsets dominate
+
+
+def test_blocks_with_object_biases_may_shrink_the_noise_scale_to_the_floor() -> None:
+    """Without object biases the noise scale is at least 1; with them it may fall to 0.3 (the spreads are whole
+    objects', and a block's deviation from a reference of the same objects holds less of them)."""
+    s = _track_stream(8, duration_s=120.0)
+
+    def scales(cfg: OnlineConfig, biases: ObjectBiases | None) -> list[float]:
+        blocks = detect_changes(
+            s.t_ns, s.points_radar, s.uv_px, default_camera(), TRACK_SOLVER, cfg, track_ids=s.track_ids,
+            object_biases=biases,
+        )  # fmt: skip
+        return [b.status.scale for b in blocks if b.status is not None]
+
+    wide = _stream_biases(s)._replace(u_px=np.full(s.t_ns.size, 40.0), v_px=np.full(s.t_ns.size, 80.0))
+    assert min(scales(OnlineConfig(), None)) >= 1.0
+    with_wide = scales(OnlineConfig(), wide)
+    assert min(with_wide) >= 0.3 - 1e-12 and with_wide[-1] < 1.0  # spreads far too wide: the data shrink them
+    assert min(scales(OnlineConfig(scale_floor=0.8), wide)) >= 0.8 - 1e-12
+    assert scales(OnlineConfig(object_biases=False), wide) == scales(OnlineConfig(), None)
+    with pytest.raises(InputError, match="scale_floor"):
+        OnlineConfig(scale_floor=0.0)
+
+
 def test_correlated_track_errors_fool_the_plain_test_but_not_the_robust_one() -> None:
     """Ten stable minutes of street-like pairs: the plain χ² CUSUM raises alarm after alarm; the default test
-    raises 2.  That is the price of the window clip (``glr_clip``): the block clip stays quiet on this stream
-    because it is blind to a shift its correlated blocks share, of any size (the test of the two clips above);
-    on the real chain's 10 stable street minutes neither raised one (``pipelines/bench_online.py``)."""
+    raises 2 when it does not know which pairs share an object's offset, and none when it does (its blocks'
+    covariance then carries those offsets, ``object_biases``).  The 2 are the price of the window clip
+    (``glr_clip``): the block clip stays quiet on this stream because it is blind to a shift its correlated
+    blocks share, of any size (the test of the two clips above); on the real chain's 10 stable street minutes
+    none of them raised one (``pipelines/bench_online.py``)."""
     stream = _track_stream(22, duration_s=600.0)
     assert len(_alarms(stream, OnlineConfig())) <= 2
+    assert _alarms(stream, OnlineConfig(), _stream_biases(stream)) == []
     assert _alarms(stream, OnlineConfig(glr_clip="block")) == []
     plain = OnlineConfig(statistic="cusum", self_normalise=False, cusum_cap=None, track_debias=False)
     assert len(_alarms(stream, plain)) >= 5  # the stream reproduces the real failure mode (16 alarms)
