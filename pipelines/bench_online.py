@@ -36,7 +36,10 @@ How the logs of the figures in ``radlog/calib/online.py`` were made (nice -n 10;
     # seeds 3005-3008 the same way, each a 0.5 deg jump (roll,pitch,yaw) in another direction:
     #   3005 0,0.35,-0.35   3006 -0.3,0,0.4   3007 0.25,0.25,0.35   3008 0,-0.5,0
     python pipelines/bench_online.py decal3004:decal3004.chain.mcap ... decal3008:decal3008.chain.mcap
-    python pipelines/bench_online.py decal3004:decal3004.chain.mcap ... --plant 2 --plant-lead 19.5
+    # jumps planted 35 s into the stable parking-lot minutes of bench_calib.py (its --work folder): a trial needs
+    # the running reference's 20 s and some in-control blocks before its jump, as the decalibration captures have
+    python pipelines/bench_online.py parking-lot-0-60s:parking-lot-0-60s.calib.mcap ... \
+        parking-lot-7-60s:parking-lot-7-60s.calib.mcap --plant 2 --plant-lead 35
     # 10 stable street minutes, cheap: camera and radar at 10 Hz (frameCfg periodicity 100 ms in a copy of
     # the default radar.cfg), the built-in camera detector's 1280x720
     radlog simulate --scenario street --seconds 600 --seed 2101 --fps 10 --radar-config radar10hz.cfg street2101
