@@ -122,7 +122,15 @@ import numpy as np
 import numpy.typing as npt
 
 from radlog.errors import CalibrationError, InputError
-from radlog.geometry.pnp import ExtrinsicSolution, ObjectBiases, PairSigmas, SolverConfig, solve_extrinsic
+from radlog.geometry.pnp import (
+    ExtrinsicSolution,
+    ObjectBiases,
+    PairSigmas,
+    SolverConfig,
+    object_offset_pixels,
+    shared_offset_meat,
+    solve_extrinsic,
+)
 from radlog.geometry.projection import (
     CameraModel,
     HasIntrinsics,
@@ -945,6 +953,8 @@ def fit_rotation(
     sig = None if sigmas is None else np.asarray(sigmas, dtype=np.float64).reshape(-1, 5)
     if sig is not None and sig.shape[0] != p.shape[0]:
         raise InputError(f"sigmas must have shape [{p.shape[0]}, 5], got {list(sig.shape)}")
+    if object_biases is not None and np.asarray(object_biases.group).shape != (p.shape[0],):
+        raise InputError(f"object_biases must have one entry per pair ({p.shape[0]})")
     pix_var = np.full((p.shape[0], 2), solver.pixel_sigma_px**2)
     if sig is not None:
         pix_var = np.where(np.isfinite(sig[:, 3:5]) & (sig[:, 3:5] > 0), sig[:, 3:5], solver.pixel_sigma_px) ** 2
@@ -1057,32 +1067,10 @@ def _object_bias_meat(
     )  # fmt: skip
     sig[~has_elevation[inl], 2] = 0.0
     p = points_radar[inl]
-    az = np.arctan2(p[:, 0], p[:, 1])
-    n = inl.size
-    radial = np.stack([np.sin(az), np.cos(az), np.zeros(n)], axis=-1)
-    across = np.stack([np.cos(az), -np.sin(az), np.zeros(n)], axis=-1)
-    up = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (n, 3))
-    jp = d_uv_d_point[inl]
-    d_uv = np.stack(
-        [
-            np.einsum("nij,nj->ni", jp, radial),
-            np.einsum("nij,nj->ni", jp, across),
-            np.einsum("nij,nj->ni", jp, up),
-            np.broadcast_to(np.array([1.0, 0.0]), (n, 2)),
-            np.broadcast_to(np.array([0.0, 1.0]), (n, 2)),
-        ],
-        axis=1,
-    )  # [n, 5, 2]: pixel change per unit offset
+    d_uv = object_offset_pixels(d_uv_d_point[inl], np.arctan2(p[:, 0], p[:, 1]))  # [n, 5, 2]
     de = np.einsum("nij,ndj->ndi", whiten[inl], d_uv) * np.nan_to_num(sig)[:, :, None]  # whitened, per 1σ
     response = np.einsum("nig,ndi->ndg", a[inl], de)  # [n, 5, 3]
-    own = group < 0
-    meat = np.einsum("ndg,ndh->gh", response[own], response[own])
-    if np.any(~own):
-        groups, index = np.unique(group[~own], return_inverse=True)
-        summed = np.zeros((groups.size, 5, 3))
-        np.add.at(summed, index, response[~own])
-        meat = meat + np.einsum("kdg,kdh->gh", summed, summed)
-    return np.asarray(meat, dtype=np.float64)
+    return shared_offset_meat(response, group)
 
 
 # ------------------------------------------------------------------------------------------------------------

@@ -907,17 +907,49 @@ def _uncertainty(
         return pose_uncertainty(cov, chi2 / dof)
     group, sigma = biases[0][rows], biases[1][rows]
     response = _object_offset_response(problem, rows, lin, whiten, h_gphi, h_phiphi, sigma)  # [n, 5, G]
-    groups, index = np.unique(group, return_inverse=True)
-    own = group < 0  # an object of its own per row
-    meat = reduced.copy()
-    if np.any(~own):
-        summed = np.zeros((groups.size, *response.shape[1:]))
-        np.add.at(summed, index[~own], response[~own])
-        meat += np.einsum("kdg,kdh->gh", summed, summed)
-    meat += np.einsum("ndg,ndh->gh", response[own], response[own])
+    meat = reduced + shared_offset_meat(response, group)
     total = cov @ meat @ cov
-    num_objects = int(np.count_nonzero(groups >= 0)) + int(np.count_nonzero(own))
+    num_objects = int(np.unique(group[group >= 0]).size) + int(np.count_nonzero(group < 0))
     return pose_uncertainty(0.5 * (total + total.T), chi2 / dof, noise_covariance=cov, num_objects=num_objects)
+
+
+def shared_offset_meat(response: npt.ArrayLike, group: npt.ArrayLike) -> FloatArray:
+    """``Σ_k B_k B_kᵀ [G, G]``: ``B_k [D, G]`` the sum over object ``k``'s rows of ``response [N, D, G]`` (how each
+    row's term of the normal equations moves per 1σ of its object's ``D`` offsets); ``group [N]`` the object of
+    each row, a negative one an object of its own."""
+    r = np.asarray(response, dtype=np.float64)
+    g = np.asarray(group, dtype=np.int64).reshape(-1)
+    own = g < 0
+    meat = np.einsum("ndg,ndh->gh", r[own], r[own])
+    if np.any(~own):
+        groups, index = np.unique(g[~own], return_inverse=True)
+        summed = np.zeros((groups.size, *r.shape[1:]))
+        np.add.at(summed, index, r[~own])
+        meat = meat + np.einsum("kdg,kdh->gh", summed, summed)
+    return np.asarray(meat, dtype=np.float64)
+
+
+def object_offset_pixels(d_uv_d_point_radar: npt.ArrayLike, azimuth_rad: npt.ArrayLike) -> FloatArray:
+    """``[N, 5, 2]``: the pixel change of each pair per unit of the five offsets of :class:`ObjectBiases` — the
+    radar point moved 1 m along its horizontal line of sight, across it and up (radar frame), and the pixel moved
+    1 px along u and v — from ``d_uv_d_point_radar [N, 2, 3]`` (px/m) and the detections' azimuths ``[N]`` (rad,
+    ``x = r sinθ``, ``y = r cosθ``)."""
+    jp = np.asarray(d_uv_d_point_radar, dtype=np.float64).reshape(-1, 2, 3)
+    az = np.asarray(azimuth_rad, dtype=np.float64).reshape(-1)
+    n = jp.shape[0]
+    radial = np.stack([np.sin(az), np.cos(az), np.zeros(n)], axis=-1)
+    across = np.stack([np.cos(az), -np.sin(az), np.zeros(n)], axis=-1)
+    up = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (n, 3))
+    return np.stack(
+        [
+            np.einsum("nij,nj->ni", jp, radial),
+            np.einsum("nij,nj->ni", jp, across),
+            np.einsum("nij,nj->ni", jp, up),
+            np.broadcast_to(np.array([1.0, 0.0]), (n, 2)),
+            np.broadcast_to(np.array([0.0, 1.0]), (n, 2)),
+        ],
+        axis=1,
+    )
 
 
 def _object_offset_response(
@@ -937,21 +969,7 @@ def _object_offset_response(
     through what their elevation cannot absorb; the robust weights are the refinement's.
     """
     w = _irls_weights(problem, lin)
-    az = problem.azimuth_rad[rows]
-    n = rows.size
-    radial = np.stack([np.sin(az), np.cos(az), np.zeros(n)], axis=-1)  # x = r sinθ, y = r cosθ
-    across = np.stack([np.cos(az), -np.sin(az), np.zeros(n)], axis=-1)
-    up = np.broadcast_to(np.array([0.0, 0.0, 1.0]), (n, 3))
-    d_uv = np.stack(
-        [
-            np.einsum("nij,nj->ni", lin.d_uv_d_point, radial),
-            np.einsum("nij,nj->ni", lin.d_uv_d_point, across),
-            np.einsum("nij,nj->ni", lin.d_uv_d_point, up),
-            np.broadcast_to(np.array([1.0, 0.0]), (n, 2)),
-            np.broadcast_to(np.array([0.0, 1.0]), (n, 2)),
-        ],
-        axis=1,
-    )  # [n, 5, 2] pixel change per unit offset
+    d_uv = object_offset_pixels(lin.d_uv_d_point, problem.azimuth_rad[rows])  # [n, 5, 2]
     sig = sigma.copy()
     sig[~problem.has_el[rows], 2] = 0.0  # no measured elevation: its height is the free elevation's
     de = np.einsum("nij,ndj->ndi", whiten, d_uv) * sig[:, :, None]  # whitened residual change per 1σ

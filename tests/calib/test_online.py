@@ -568,3 +568,13 @@ def test_summarise_detectable_counts_known_blind_and_half_degree_states() -> Non
     assert seen.median_axes_deg == pytest.approx((0.5, 0.6, 2.0))
     empty = summarise_detectable([None, status(nan, (nan, nan, nan))])
     assert empty.known == 0 and math.isnan(empty.median_deg) and empty.median_axes_deg is None
+
+
+def test_fit_rotation_refuses_object_biases_of_another_length() -> None:
+    s = _track_stream(9, duration_s=3.0)
+    cam = default_camera()
+    short = _stream_biases(s).select(np.arange(s.t_ns.size - 1))
+    with pytest.raises(InputError, match="object_biases"):
+        fit_rotation(
+            s.points_radar, s.uv_px, cam, s.R_camera_radar, s.t_camera_radar_m, TRACK_SOLVER, object_biases=short
+        )
