@@ -127,9 +127,9 @@ def bench_case(capture: Path | None, pairs_path: Path, args: argparse.Namespace)
     sigmas = None if (args.no_sigmas or a.sigmas is None) else a.sigmas[keep]
     biases = None
     if track_ids is not None and cfg.object_biases:  # the objects' shared offsets, as radlog solve builds them
-        from radlog.stages.solve import SolveStageConfig, _object_biases
+        from radlog.stages.solve import SolveStageConfig, pair_object_biases
 
-        biases = _object_biases(df, np.flatnonzero(keep), track_ids, a.sigmas, SolveStageConfig())
+        biases = pair_object_biases(df, np.flatnonzero(keep), track_ids, a.sigmas, SolveStageConfig())
     if args.plant is not None:
         decal = gt.get("decalibration")
         t_a, t_b = int(t_ns.min()), int(t_ns.max()) + 1
@@ -166,7 +166,7 @@ def online_config(args: argparse.Namespace) -> Any:
         "glr_in_control": args.glr_in_control,
         "glr_clip": args.glr_clip,
         "track_debias": False if args.no_debias else (True if args.debias else None),
-        "object_biases": True if args.object_biases else (False if args.no_object_biases else None),
+        "object_biases": False if args.no_object_biases else None,
         "scale_floor": args.scale_floor,
         "base_collinearity_ratio": args.base_collinearity,
     }
@@ -371,9 +371,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--glr-clip", choices=("block", "window"), help="where the GLR clips a block (OnlineConfig)")
     ap.add_argument("--base-collinearity", type=float, help="collinearity limit of the running base solve")
     ap.add_argument("--debias", action="store_true", help="track debiasing (camera_object_id) on")
-    ap.add_argument("--object-biases", action="store_true", help="blocks' covariance with the objects' offsets")
     ap.add_argument("--scale-floor", type=float, help="least noise scale c (OnlineConfig.scale_floor)")
-    ap.add_argument("--no-object-biases", action="store_true", help="blocks' covariance without them")
+    ap.add_argument(
+        "--no-object-biases", action="store_true", help="blocks' covariance without their objects' shared offsets"
+    )
     ap.add_argument("--no-debias", action="store_true", help="no track debiasing (track ids ignored by the test)")
     ap.add_argument("--no-sigmas", action="store_true", help="ignore the pairs' sigma_* columns (noise model only)")
     ap.add_argument("--min-block-pairs", type=int)

@@ -156,7 +156,7 @@ def solve_table(
     t_ns, pts, uv = arrays.timestamp_ns[keep], arrays.points_radar[keep], arrays.uv_px[keep]
     sig = arrays.sigmas[keep] if (config.pair_sigmas and arrays.sigmas is not None) else None
     track_ids = _track_ids(df, keep)
-    biases = _object_biases(df, keep, track_ids, arrays.sigmas, config) if config.object_biases else None
+    biases = pair_object_biases(df, keep, track_ids, arrays.sigmas, config) if config.object_biases else None
     solver = config.solver
     if solver.sampling == "blocks" and solver.image_size is None:
         solver = replace(solver, image_size=(intrinsics.width, intrinsics.height))
@@ -210,7 +210,7 @@ def solve_table(
     return SolveOutcome(sol, rows, ext, windows, (int(used_t.min()), int(used_t.max())), df.height)
 
 
-def _object_biases(
+def pair_object_biases(
     df: pl.DataFrame,
     keep: IntArray,
     group: IntArray | None,
@@ -712,6 +712,7 @@ __all__ = [
     "SolveStageConfig",
     "format_summary",
     "output_messages",
+    "pair_object_biases",
     "print_summary",
     "result_message",
     "ros_static_transform_yaml",
