@@ -88,7 +88,7 @@ shipped discriminator and point model (in brackets: without object biases, the t
   y 0.47°, roll 1.14°), and a jump that size is found in a third of the trials;
 * eight stable parking-lot minutes (seeds 0–7, 4.6 min tested): 1 false alarm (1, on the same seed); jumps planted
   35 s into them (radar yaw and pitch, 16 trials) are found within 10 s in 2 (1) at 0.5°, 7 (6) at 1°, 14 (12)
-  at 2°, 16 (14) at 3°, and no trial alarmed before its jump (2); the test could flag 0.6–1.7° about camera x or y
+  at 2°, 16 (14) at 3°, and no trial alarmed before its jump (2); the test could flag 0.6–1.8° about camera x or y
   there (median over blocks, per seed);
 * parking-lot decalibration seeds 3004–3008 (a 0.5° jump at 35 s in five directions): none found (none).  The
   test could flag 0.6–1.1° about camera x, 0.8–2.2° about y there.  A 0.5° jump is below what 10 s of these
