@@ -992,12 +992,9 @@ def fit_rotation(
     prior = np.zeros((3, 3)) if prior_sigma_rad is None else np.eye(3) / prior_sigma_rad**2
     omega = np.zeros(3)
 
-    def linearise(om: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        e, a, s2, _w, _d = linearise_full(om)
-        return e, a, s2
-
-    def linearise_full(om: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
-        """Whitened residuals [N, 2], Jacobians [N, 2, 3], squared norms [N], whitening [N, 2, 2], ∂uv/∂p [N, 2, 3]."""
+    def linearise(om: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Whitened residuals [N, 2], Jacobians [N, 2, 3], squared norms [N] (inf where the point does not project),
+        whitening [N, 2, 2], ∂uv/∂p [N, 2, 3]."""
         pj = projection_jacobians(p, rotvec_to_matrix(om) @ r_base, t_base, cam)
         sigma = np.zeros((p.shape[0], 2, 2))
         sigma[:, 0, 0] = pix_var[:, 0]
@@ -1011,10 +1008,10 @@ def fit_rotation(
         a = np.einsum("nij,njk->nik", w, pj.d_uv_d_pose[:, :, :3])
         a[~ok] = 0.0
         s2 = np.where(ok, np.sum(e * e, axis=1), np.inf)
-        return e, a, s2, w, np.where(ok[:, None, None], pj.d_uv_d_point_radar, 0.0)
+        return e, a, s2, w, pj.d_uv_d_point_radar
 
     for it in range(iterations):
-        e, a, s2 = linearise(omega)
+        e, a, s2, _w, _d = linearise(omega)
         wts = 1.0 / (1.0 + s2 / k2)
         if it > 0:
             wts = np.where(s2 <= gate2, wts, 0.0)
@@ -1028,7 +1025,7 @@ def fit_rotation(
         omega = matrix_to_rotvec(rotvec_to_matrix(step) @ rotvec_to_matrix(omega))
         if float(np.linalg.norm(step)) < 1e-9:
             break
-    e, a, s2, w_final, d_uv_d_p = linearise_full(omega)
+    e, a, s2, w_final, d_uv_d_p = linearise(omega)  # the covariance's rows are inliers: points that project
     inl = np.flatnonzero(s2 <= gate2).astype(np.int64)
     if inl.size < max(min_inliers, 2):
         raise CalibrationError(f"rotation fit: only {inl.size} of {p.shape[0]} pairs within the gate")
