@@ -545,6 +545,78 @@ def _check_output(output: str) -> Path:
     return out
 
 
+FLUSH_POLL_S = 0.5
+"""How long one wait for rerun's file writer to flush lasts before the file's growth is checked."""
+FLUSH_STALL_S = 15.0
+"""A flush that has not completed, while the file has not grown for this long, has failed."""
+
+
+class _SinkStoppedError(Exception):
+    """rerun's file writer stopped before the recording was flushed; ``reason`` says why, in one line."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+def _close_file_sink(rec: Any, tmp: Path) -> None:
+    """Flush the recording ``rec`` into its file ``tmp`` and close it, or raise :class:`_SinkStoppedError`.
+
+    rerun's file writer (0.41) stops at its first failed write (a full disk, a file size limit). A flush after
+    that either says so or, depending on timing, never completes, and a ``disconnect`` then blocks for good. So
+    the flush waits in steps of :data:`FLUSH_POLL_S` for as long as the file still grows, and gives up once it has
+    not grown for :data:`FLUSH_STALL_S`; the caller must then not disconnect (:func:`_abandon`).
+    """
+    size, grown_at = -1, time.monotonic()
+    while True:
+        try:
+            rec.flush(timeout_sec=FLUSH_POLL_S)
+            break
+        except RuntimeError as err:
+            if "timed out" not in str(err):
+                raise _SinkStoppedError(_write_failure(tmp, _one_line(err))) from err
+        now = tmp.stat().st_size if tmp.exists() else -1
+        if now != size:
+            size, grown_at = now, time.monotonic()
+        elif time.monotonic() - grown_at > FLUSH_STALL_S:
+            raise _SinkStoppedError(_write_failure(tmp, f"rerun's file writer stalled for {FLUSH_STALL_S:.0f} s"))
+    try:
+        rec.disconnect()
+    except RuntimeError as err:
+        raise _SinkStoppedError(_write_failure(tmp, _one_line(err))) from err
+
+
+def _write_failure(tmp: Path, reason: str) -> str:
+    """Why writing ``tmp`` failed: the OS's own words where one more byte cannot be written, else ``reason``.
+
+    rerun reports a failed write only as "File-writer thread shut down prematurely" (the errno goes to its log);
+    the temporary is deleted afterwards, so appending to it to learn the cause harms nothing.
+    """
+    try:
+        with tmp.open("ab") as probe:
+            probe.write(b"\0")
+            probe.flush()
+            os.fsync(probe.fileno())
+    except OSError as err:
+        return err.strerror or str(err)
+    return reason
+
+
+def _abandon(rec: Any) -> None:
+    """Give up on ``rec`` without the ``disconnect`` that would block on its stopped writer (see above).
+
+    Dropping the recording disconnects it too (``RecordingStream.__del__``, at the latest when the interpreter
+    exits), and so does rerun's exit hook: the hook is removed and the recording is given a reference that is never
+    released, so that the process can still exit.
+    """
+    import ctypes
+
+    import rerun as rr
+
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(rec))
+    rr.unregister_shutdown()
+
+
 def export_rerun(
     config: RerunExportConfig,
     input: str,
@@ -590,6 +662,7 @@ def export_rerun(
         # rerun stamps every row with its own wall-clock `log_time`, which would overwrite the log's times on
         # our timeline of that name (and make every export differ): the log's own times only
         rec.set_log_time_enabled(False)
+        stopped = False  # rerun's file writer stopped on a failed write: the recording cannot be closed
         try:
             try:
                 rec.save(str(tmp))
@@ -617,18 +690,21 @@ def export_rerun(
                 progress.update(size)
             drawer.log_trajectories()
             try:
-                rec.flush(timeout_sec=60.0)
-                rec.disconnect()
-            except RuntimeError as err:  # e.g. the file writer stopped on a full disk
-                raise OutputError(f"{out}: cannot write: {_one_line(err)}") from err
+                _close_file_sink(rec, tmp)
+            except _SinkStoppedError as err:
+                stopped = True
+                raise OutputError(f"{out}: cannot write: {err.reason}") from err
             if not tmp.exists():
                 raise OutputError(f"{out}: rerun wrote no file")
             os.replace(tmp, out)
         except BaseException as err:
-            try:
-                rec.disconnect()
-            except Exception:
-                pass
+            if stopped:
+                _abandon(rec)
+            else:
+                try:
+                    rec.disconnect()
+                except Exception:
+                    pass
             tmp.unlink(missing_ok=True)
             if isinstance(err, OSError):
                 raise OutputError(f"{out}: cannot write: {err.strerror or err}") from err

@@ -228,3 +228,57 @@ def test_trajectories_and_colours() -> None:
     assert singles.tolist() == [[9.0, 9.0]]
     c = score_colors([0.0, 20.0, 40.0], 10.0, 30.0)
     assert c[0].tolist() == [0, 0, 255] and c[1].tolist() == [0, 255, 0] and c[2].tolist() == [255, 0, 0]
+
+
+class _StalledRecording:
+    """Stands in for a rerun recording whose file writer stopped mid-flush (rerun 0.41 does so only by chance:
+    the flush then never completes and a disconnect blocks for good)."""
+
+    def __init__(self) -> None:
+        self.flushes = 0
+        self.disconnected = False
+
+    def flush(self, *, timeout_sec: float) -> None:
+        self.flushes += 1
+        raise RuntimeError("Flush timed out - not all log messages were sent")
+
+    def disconnect(self) -> None:
+        self.disconnected = True
+
+
+def test_a_stalled_file_writer_is_given_up_without_a_disconnect(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from radlog.export import rerun_export as rx
+
+    monkeypatch.setattr(rx, "FLUSH_POLL_S", 0.01)
+    monkeypatch.setattr(rx, "FLUSH_STALL_S", 0.2)
+    monkeypatch.setattr(rx.time, "monotonic", _clock(step_s=0.05))
+    tmp = tmp_path / "x.rrd"
+    tmp.write_bytes(b"RRF2")
+    rec = _StalledRecording()
+    with pytest.raises(rx._SinkStoppedError, match="stalled") as caught:
+        rx._close_file_sink(rec, tmp)
+    assert rec.flushes >= 4 and not rec.disconnected
+    assert caught.value.reason == "rerun's file writer stalled for 0 s"  # the disk itself takes writes
+
+
+def _clock(step_s: float) -> Any:
+    t = [0.0]
+
+    def monotonic() -> float:
+        t[0] += step_s
+        return t[0]
+
+    return monotonic
+
+
+def test_the_reason_of_a_failed_write_is_the_operating_systems(tmp_path: Path) -> None:
+    from radlog.export.rerun_export import _write_failure
+
+    full = Path("/dev/full")  # every write fails with ENOSPC
+    if not full.exists():
+        pytest.skip("no /dev/full here")
+    assert _write_failure(full, "File-writer thread shut down prematurely") == "No space left on device"
+    writable = tmp_path / "x.rrd"
+    assert _write_failure(writable, "rerun's words") == "rerun's words"  # nothing wrong with the disk
