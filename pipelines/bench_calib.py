@@ -161,7 +161,7 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
     from radlog.models.discriminator_train import import_csv_from_labels
     from radlog.sim.scenarios import ScenarioConfig
     from radlog.stages.calibrate import CalibrateConfig, detect_config_for, run_calibrate
-    from radlog.stages.ingest import IngestConfig
+    from radlog.stages.ingest import IngestConfig, resolve_frame_stride
     from radlog.stages.match import GroundTruth, MatchStageConfig
     from radlog.stages.simulate import SimulateConfig, run_simulate
     from radlog.stages.solve import SolveStageConfig, solve_table
@@ -179,10 +179,11 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         dets = cap.parent / f"{cap.name}.dets.csv"
         import_csv_from_labels(cap / "labels.jsonl", dets)
         camera = f"import:{dets}"
-    name = cap.name if args.frame_stride == 1 else f"{cap.name}.stride{args.frame_stride}"
+    name = cap.name if args.frame_stride == 1 else f"{cap.name}.stride{args.frame_stride or 'auto'}"
     out_json, out_log = cap.parent / f"{name}.extrinsic.json", cap.parent / f"{name}.calib.mcap"
+    ingest = resolve_frame_stride(IngestConfig(capture_dir=str(cap), frame_stride=args.frame_stride))
     cfg = CalibrateConfig(
-        ingest=IngestConfig(capture_dir=str(cap), frame_stride=args.frame_stride),
+        ingest=ingest,
         detect=detect_config_for(camera, load_discriminator(None)),
         match=MatchStageConfig(point_model=args.point_model),
         solve=SolveStageConfig(solver=SolverConfig(sampling=args.sampling), pair_sigmas=not args.no_pair_sigmas),
@@ -255,7 +256,7 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         "point_model": args.point_model or "shipped",
         "pair_sigmas": not args.no_pair_sigmas,
         "threads": args.threads,
-        "frame_stride": args.frame_stride,
+        "frame_stride": ingest.frame_stride,  # resolved (auto: from the radar's frame rate)
         "rotation_error_deg": rot,
         "translation_error_cm": 100 * translation_error_m(t, t_gt),
         "match_precision": s.precision if s else None,
@@ -283,6 +284,8 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from radlog.stages.ingest import parse_frame_stride
+
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0], help="evaluation seeds (0-99)")
     parser.add_argument("--seconds", type=float, default=60.0)
@@ -293,7 +296,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--point-model", default=None, help="point-model JSON (default: shipped; 'prior')")
     parser.add_argument("--no-pair-sigmas", action="store_true", help="solve with the global noise model only")
     parser.add_argument("--threads", type=int, default=2, choices=[1, 2], help="calibrate's pipeline threads")
-    parser.add_argument("--frame-stride", type=int, default=1, help="calibrate --frame-stride (every Nth frame)")
+    parser.add_argument(
+        "--frame-stride",
+        type=parse_frame_stride,
+        default=1,
+        help="calibrate --frame-stride (every Nth frame; auto: at most 15 radar frames a second)",
+    )
     parser.add_argument("--opencv-thresholds", type=float, nargs="+", default=[8.0, 20.0])
     parser.add_argument("--json", default=None, help="write the results here")
     args = parser.parse_args(argv)

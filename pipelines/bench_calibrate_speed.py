@@ -6,7 +6,7 @@ layout's median wall time and its ratio to the one-thread, one-process chain (th
 after another, as the piped chain runs them).  The extrinsic of every run must be the same (the layouts only
 move work between threads and processes); the script exits 1 if it is not.
 
-    python pipelines/bench_calibrate_speed.py CAPTURE_DIR [--rounds 3] [--frame-stride 2] [--json out.json]
+    python pipelines/bench_calibrate_speed.py CAPTURE_DIR [--rounds 3] [--frame-stride 2|auto] [--json out.json]
 
 ``--frame-stride N`` adds the default layout with ``--frame-stride N`` to the rounds: its wall time against the
 same references, and the angle between its extrinsic and the every-frame one (a stride calibrates on other frames,
@@ -54,14 +54,14 @@ def main() -> int:
     ap.add_argument("capture", type=Path, help="capture directory")
     ap.add_argument("--rounds", type=int, default=3, help="runs of each layout (alternating)")
     ap.add_argument("--json", default="", help="also write the results here")
-    ap.add_argument("--frame-stride", type=int, default=1, help="also time the default layout with this stride")
+    ap.add_argument("--frame-stride", default="1", help="also time the default layout with this stride (N|auto)")
     args = ap.parse_args()
     if not args.capture.is_dir():
         print(f"{args.capture}: not a capture directory", file=sys.stderr)
         return 2
     layouts = dict(LAYOUTS)
     strided = ""
-    if args.frame_stride != 1:
+    if args.frame_stride != "1":
         strided = f"{DEFAULT} + --frame-stride {args.frame_stride}"
         layouts[strided] = [*LAYOUTS[DEFAULT], "--frame-stride", str(args.frame_stride)]
     walls: dict[str, list[float]] = {name: [] for name in layouts}

@@ -52,9 +52,9 @@ class AuditConfig:
     camera_detector: str = "auto"
     """Camera detector for calibrating capture dirs (as ``radlog calibrate --camera-detector``; ``auto``: the
     built-in one, see :func:`radlog.stages.demo.choose_camera_detector`)."""
-    frame_stride: int = 1
+    frame_stride: int | None = 1
     """Capture dirs are calibrated on every Nth radar frame and the image nearest each (``radlog calibrate
-    --frame-stride``; 2 halves the work on 30 fps data)."""
+    --frame-stride``; 2 halves the work on 30 fps data; None: auto, at most 15 radar frames a second)."""
 
     def validate(self) -> None:
         """Raise :class:`~radlog.errors.InputError` (:class:`~radlog.errors.ConfigError` for the frame stride)

@@ -68,14 +68,16 @@ CompressionOpt = Annotated[
 """``--compression``: the output's MCAP chunk compression (default ``"zstd"``)."""
 
 FrameStrideOpt = Annotated[
-    int,
+    str,
     typer.Option(
         "--frame-stride",
-        help="Keep every Nth radar frame and the camera frame nearest each (1/N of the work; 1: every frame).",
-        metavar="N",
+        help="Keep every Nth radar frame and the camera frame nearest each (1/N of the work; 1: every frame). "
+        "auto: the smallest N that keeps at most 15 radar frames a second (2 at 30 fps, 1 at 10 fps).",
+        metavar="N|auto",
     ),
 ]
-"""``--frame-stride``: :attr:`radlog.stages.ingest.IngestConfig.frame_stride` (default 1)."""
+"""``--frame-stride``: :attr:`radlog.stages.ingest.IngestConfig.frame_stride` (default ``"1"``), parsed by
+:func:`radlog.stages.ingest.parse_frame_stride`."""
 
 DiscriminatorWeightsOpt = Annotated[
     Optional[str],  # noqa: UP045

@@ -48,7 +48,7 @@ def audit(
     salvage: Annotated[
         bool, typer.Option("--salvage", help="Audit truncated logs up to their last whole chunk.")
     ] = False,
-    frame_stride: FrameStrideOpt = 1,
+    frame_stride: FrameStrideOpt = "1",
     quiet: QuietOpt = False,
 ) -> None:
     """For each log: the extrinsic (its /calib/result, or its pairs solved), the difference from its nominal
@@ -56,6 +56,7 @@ def audit(
     A broken log is a failed row; the audit goes on.  The summary goes to stderr."""
     from radlog.audit.core import AuditConfig
     from radlog.audit.engine import audit_table, expand_inputs, print_summary, run_audit, write_table
+    from radlog.stages.ingest import parse_frame_stride
 
     config = AuditConfig(
         drift_rotation_deg=drift_rotation,
@@ -63,7 +64,7 @@ def audit(
         solve_pairs=not no_solve,
         salvage=salvage,
         camera_detector=camera_detector,
-        frame_stride=frame_stride,
+        frame_stride=parse_frame_stride(frame_stride),
     )
     config.validate()
     if table is not None:

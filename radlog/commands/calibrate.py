@@ -93,7 +93,7 @@ def calibrate(
         bool, typer.Option("--estimate-time-offset", help="Estimate the radar-camera time offset too.")
     ] = False,
     weights: DiscriminatorWeightsOpt = None,
-    frame_stride: FrameStrideOpt = 1,
+    frame_stride: FrameStrideOpt = "1",
     threads: Annotated[
         int,
         typer.Option(
@@ -129,8 +129,9 @@ def calibrate(
 
     The detect stage computes the embeddings the discriminator was trained on.  The result is that of the
     piped stages (radlog ingest | rad | detect | match | solve).  The labels of a simulated capture are never
-    read unless --labels names them, and then only to score the matches.  On 30 fps data, --frame-stride 2
-    calibrates in about half the time, as accurately on the simulated parking lots (README).
+    read unless --labels names them, and then only to score the matches.  On 30 fps data, --frame-stride 2 (or
+    auto: at most 15 radar frames a second) calibrates in about half the time, as accurately on the simulated
+    parking lots (README).
     """
     from radlog.stages.calibrate import CameraProcess, camera_process_wanted, print_summary
 
@@ -144,7 +145,7 @@ def calibrate(
         from radlog.errors import ConfigError, InputError
         from radlog.models.discriminator import load_discriminator
         from radlog.stages.calibrate import CalibrateConfig, default_solve_config, detect_config_for, run_calibrate
-        from radlog.stages.ingest import IngestConfig
+        from radlog.stages.ingest import IngestConfig, parse_frame_stride
         from radlog.stages.match import MatchStageConfig
 
         if sampling not in ("all", "blocks"):
@@ -176,7 +177,9 @@ def calibrate(
                 raise InputError("--reference nominal needs a nominal extrinsic: give --nominal extrinsic.json")
             solve_cfg = replace(solve_cfg, online=online_cfg)
         cfg = CalibrateConfig(
-            ingest=IngestConfig(capture_dir=capture_dir, frame_stride=frame_stride, nominal=nominal),
+            ingest=IngestConfig(
+                capture_dir=capture_dir, frame_stride=parse_frame_stride(frame_stride), nominal=nominal
+            ),
             detect=detect_config_for(
                 camera_detector,
                 load_discriminator(weights),

@@ -46,7 +46,7 @@ def ingest(
         typer.Option("--camera-start-time", help="Time of the first video frame, for a video without timestamps."),
     ] = None,
     compression: CompressionOpt = "zstd",
-    frame_stride: FrameStrideOpt = 1,
+    frame_stride: FrameStrideOpt = "1",
     frame_period: Annotated[
         float,
         typer.Option(
@@ -60,7 +60,7 @@ def ingest(
 ) -> None:
     """Read a capture directory as real sensors write it and write /radar/config, /radar/adc,
     /camera/image, /camera/calibration and (with --nominal) /tf_static, merged in time order."""
-    from radlog.stages.ingest import IngestConfig, parse_time_ns, run_ingest
+    from radlog.stages.ingest import IngestConfig, parse_frame_stride, parse_time_ns, run_ingest
     from radlog.stages.ingest_points import PointIngestConfig, is_vod_capture, run_ingest_points
 
     if is_vod_capture(capture_dir):
@@ -92,7 +92,7 @@ def ingest(
             parse_time_ns(camera_start_time, "--camera-start-time") if camera_start_time is not None else None
         ),
         compression=compression,
-        frame_stride=frame_stride,
+        frame_stride=parse_frame_stride(frame_stride),
     )
     summary = run_ingest(cfg, output, force=force, quiet=quiet or None)
     if not quiet:

@@ -19,7 +19,7 @@ import heapq
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -27,7 +27,7 @@ from radlog.errors import CalibrationError, ConfigError, InputError
 from radlog.logio.stage import OutMessage
 from radlog.logio.topics import FrameId, Topic
 from radlog.stages.detect import DetectStage, DetectStageConfig
-from radlog.stages.ingest import IngestConfig
+from radlog.stages.ingest import IngestConfig, resolve_frame_stride
 from radlog.stages.match import MatchStageConfig
 from radlog.stages.rad import RadStageConfig
 from radlog.stages.solve import SolveStageConfig
@@ -42,7 +42,6 @@ def default_solve_config() -> SolveStageConfig:
     Matched pairs cluster on the few moving objects of a scene, so the paper's block sampling would thin a
     minute's ~1000 pairs to a dozen or so; ``--sampling blocks`` still selects it.
     """
-    from dataclasses import replace
 
     from radlog.geometry.pnp import SolverConfig
 
@@ -117,6 +116,7 @@ def capture_messages(
     from radlog.radar.dca1000 import DCA1000Reader, find_capture_files
     from radlog.radar.formats import load_radar_config
     from radlog.stages.ingest import (
+        auto_frame_stride,
         capture_start_ns,
         frame_time_ns,
         load_nominal_extrinsic,
@@ -132,6 +132,8 @@ def capture_messages(
     if cfg_path is None or not any(cap.glob("*.bin")):
         raise InputError(f"{cap}: calibrate needs a DCA1000 capture (adc_data_Raw_0.bin) and its radar config")
     radar_cfg, source_format = load_radar_config(cfg_path)
+    if config.frame_stride is None:
+        config = replace(config, frame_stride=auto_frame_stride(radar_cfg.frame_period_s))
     reader = DCA1000Reader(find_capture_files(cap), radar_cfg, frames_per_read=config.frames_per_read)
     start_ns = capture_start_ns(config)
     if start_ns is None:
@@ -146,7 +148,7 @@ def capture_messages(
         yield start_ns, 0, 0, MemMessage(Topic.RADAR_CONFIG, start_ns, msg)
         k = 0
         for frame in reader.frames():
-            if frame.frame_index % config.frame_stride:
+            if frame.frame_index % config.stride:
                 continue
             t = frame_time_ns(start_ns, frame.frame_index, radar_cfg.frame_period_s)
             adc = encode_adc_frame(frame.iq, t, frame.frame_index, stream_offset=frame.stream_offset)
@@ -179,9 +181,10 @@ def camera_slots(config: IngestConfig) -> tuple[int, int] | None:
     """The radar slots of ``config.frame_stride`` (:func:`radlog.stages.ingest.radar_slots`) read from the
     capture's radar config and start time, for a process that reads only the camera (None for stride 1)."""
     from radlog.radar.formats import load_radar_config
-    from radlog.stages.ingest import capture_start_ns, radar_config_path, radar_slots
+    from radlog.stages.ingest import capture_start_ns, radar_config_path, radar_slots, resolve_frame_stride
 
-    if config.frame_stride == 1:
+    config = resolve_frame_stride(config)
+    if config.stride == 1:
         return None
     cfg_path = radar_config_path(config)
     if cfg_path is None:
@@ -601,6 +604,8 @@ def run_calibrate(
     camera_proc: CameraProcess | None = camera_process
     try:
         config.validate()
+        # --frame-stride auto, from the capture's radar config: the camera process and the metadata get the result
+        config = replace(config, ingest=resolve_frame_stride(config.ingest))
         for path, what in ((output, "output log"), (json_path, "extrinsic JSON"), (ros_yaml, "ROS YAML")):
             _check_output_dir(path, what)
         src = str(config.ingest.capture_dir)

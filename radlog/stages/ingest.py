@@ -23,7 +23,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any, TypeVar
@@ -61,20 +61,75 @@ class IngestConfig:
     """DCA1000 frames read and reorganised per batch (memory: this many frames)."""
     jpeg_quality: int = 95
     """JPEG quality where a video's frames must be encoded (non-MJPEG codecs)."""
-    frame_stride: int = 1
+    frame_stride: int | None = 1
     """Keep every Nth radar frame (frame indices 0, N, 2N, …) and, of the camera frames, the one nearest each
     kept radar frame's time (:func:`nearest_per_slot`; without radar, every Nth camera frame): 1/N of the
-    downstream work.  1: every frame."""
+    downstream work.  1 (the default): every frame.  None (``--frame-stride auto``): the smallest N that keeps at
+    most :data:`AUTO_MAX_FRAME_RATE_HZ` radar frames a second (:func:`auto_frame_stride`: 2 for a 30 fps radar,
+    1 for 10-15 fps or without radar), for fleets of mixed radar rates; resolved from the capture's radar
+    config (:func:`resolve_frame_stride`) before anything is read, and the output's metadata holds the result."""
 
     def validate(self) -> None:
         """Raise :class:`ConfigError` for an impossible option."""
         check_frame_stride(self.frame_stride)
 
+    @property
+    def stride(self) -> int:
+        """The frame stride, once :func:`resolve_frame_stride` has resolved ``auto`` (ConfigError before)."""
+        if self.frame_stride is None:
+            raise ConfigError("--frame-stride auto is not resolved yet (radlog.stages.ingest.resolve_frame_stride)")
+        return self.frame_stride
+
+
+AUTO_MAX_FRAME_RATE_HZ = 15.0
+"""``--frame-stride auto`` keeps at most this many radar frames a second.  Calibration gains little from more:
+at 30 fps, successive frames see the same objects a few centimetres apart and their pairs' errors are mostly
+shared (the solver's per-object offsets); on the parking-lot benchmark every other frame is as accurate, in
+about half the time (README, ``pipelines/bench_calib.py --frame-stride 2``)."""
+
 
 def check_frame_stride(value: object) -> None:
-    """Raise :class:`ConfigError` unless ``value`` is a whole number >= 1 (``--frame-stride``)."""
+    """Raise :class:`ConfigError` unless ``value`` is None (auto) or a whole number >= 1 (``--frame-stride``)."""
+    if value is None:
+        return
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ConfigError(f"--frame-stride must be a whole number >= 1, got {value!r}")
+        raise ConfigError(f"--frame-stride must be 'auto' or a whole number >= 1, got {value!r}")
+
+
+def parse_frame_stride(text: str) -> int | None:
+    """``--frame-stride``'s value: ``auto`` (None) or a whole number >= 1 (ConfigError otherwise)."""
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        value = int(text)
+    except ValueError:
+        raise ConfigError(f"--frame-stride must be 'auto' or a whole number >= 1, got {text!r}") from None
+    check_frame_stride(value)
+    return value
+
+
+def auto_frame_stride(frame_period_s: float | None) -> int:
+    """The smallest stride that keeps at most :data:`AUTO_MAX_FRAME_RATE_HZ` frames a second of a radar whose
+    frames are ``frame_period_s`` apart (1 without a radar: None or not positive)."""
+    if frame_period_s is None or not math.isfinite(frame_period_s) or frame_period_s <= 0:
+        return 1
+    return max(1, math.ceil(1.0 / (frame_period_s * AUTO_MAX_FRAME_RATE_HZ) - 1e-9))
+
+
+def resolve_frame_stride(config: IngestConfig) -> IngestConfig:
+    """``config`` with ``frame_stride`` auto (None) replaced by :func:`auto_frame_stride` of the capture's radar
+    (its radar config, found as :func:`radar_config_path` finds it); ``config`` itself when already set.
+
+    Raises:
+        ConfigError: the radar config cannot be read.
+    """
+    if config.frame_stride is not None:
+        return config
+    from radlog.radar.formats import load_radar_config
+
+    cfg_path = radar_config_path(config)
+    period = load_radar_config(cfg_path)[0].frame_period_s if cfg_path is not None else None
+    return replace(config, frame_stride=auto_frame_stride(period))
 
 
 @dataclass(frozen=True)
@@ -268,9 +323,9 @@ def radar_slots(config: IngestConfig, start_ns: int | None, frame_period_s: floa
     """``(origin_ns, step_ns)`` of :func:`nearest_per_slot` for the camera frames of ``config``'s frame stride:
     the radar's start and its kept frames' spacing; None for a stride of 1 or without radar (then every
     ``frame_stride``-th camera frame is kept)."""
-    if config.frame_stride == 1 or start_ns is None or not frame_period_s:
+    if config.stride == 1 or start_ns is None or not frame_period_s:
         return None
-    return int(start_ns), round(config.frame_stride * frame_period_s * 1e9)
+    return int(start_ns), round(config.stride * frame_period_s * 1e9)
 
 
 def strided_camera_frames(
@@ -278,13 +333,13 @@ def strided_camera_frames(
 ) -> Iterator[_T]:
     """The camera frames ``config.frame_stride`` keeps: all (stride 1), the nearest of each radar slot
     (``slots`` from :func:`radar_slots`), or every Nth one (no radar)."""
-    if config.frame_stride == 1:
+    if config.stride == 1:
         yield from frames
     elif slots is not None:
         yield from nearest_per_slot(frames, t_ns, *slots)
     else:
         for k, frame in enumerate(frames):
-            if k % config.frame_stride == 0:
+            if k % config.stride == 0:
                 yield frame
 
 
@@ -355,6 +410,8 @@ def run_ingest(config: IngestConfig, output: str, *, force: bool = False, quiet:
         if not has_bins:
             raise InputError(f"{cap}: radar config {cfg_path.name} but no DCA1000 capture (adc_data_Raw_0.bin)")
         reader = DCA1000Reader(find_capture_files(cap), radar_cfg, frames_per_read=config.frames_per_read)
+    if config.frame_stride is None:  # auto: from the radar's frame rate (the metadata records the result)
+        config = replace(config, frame_stride=auto_frame_stride(radar_cfg.frame_period_s if radar_cfg else None))
     start_ns = config.start_time_ns
     if reader is not None:
         start_ns = capture_start_ns(config)
@@ -389,7 +446,7 @@ def run_ingest(config: IngestConfig, output: str, *, force: bool = False, quiet:
 
             def encoded() -> Iterator[tuple[int, Any]]:
                 for frame in reader.frames():
-                    if frame.frame_index % config.frame_stride:
+                    if frame.frame_index % config.stride:
                         continue
                     t = frame_time_ns(start_ns, frame.frame_index, period)
                     yield t, encode_adc_frame(frame.iq, t, frame.frame_index, stream_offset=frame.stream_offset)
@@ -435,7 +492,7 @@ def run_ingest(config: IngestConfig, output: str, *, force: bool = False, quiet:
 
         total = reader.num_frames if reader is not None else (camera.frame_count_hint if camera else None)
         if total:
-            total = -(-total // config.frame_stride)  # the frames kept
+            total = -(-total // config.stride)  # the frames kept
         with Progress(total or None, "ingest", unit="frames", quiet=quiet) as progress:
             wrote_tf = nominal is None
             for event in _merge(radar_events(), camera_events()):

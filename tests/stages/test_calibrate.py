@@ -460,3 +460,15 @@ def test_calibrate_publishes_the_nominal_as_ingest_does(piped: dict[str, Any], t
         got = [m.decode().SerializeToString() for m in r.messages(topics={Topic.TF_STATIC})]
     assert got == [want]
     assert json.loads(js.read_text()) == piped["json"]
+
+
+def test_frame_stride_auto_feeds_the_chain_what_stride_2_does_at_30_fps(piped: dict[str, Any]) -> None:
+    """The simulated radar runs at 30 fps: auto resolves to 2, in the chain's source as in ``radlog ingest``."""
+    from radlog.stages.calibrate import camera_slots, capture_messages
+    from radlog.stages.ingest import IngestConfig, resolve_frame_stride
+
+    auto, two = (IngestConfig(capture_dir=str(piped["cap"]), frame_stride=s) for s in (None, 2))
+    assert resolve_frame_stride(auto).frame_stride == 2 and resolve_frame_stride(two) is two
+    streams = [[(m.topic, m.log_time_ns) for m in capture_messages(c)] for c in (auto, two)]
+    assert streams[0] == streams[1]
+    assert camera_slots(auto) == camera_slots(two) is not None  # the camera process keeps the same images

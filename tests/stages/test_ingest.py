@@ -366,13 +366,46 @@ def test_frame_stride_without_radar_keeps_every_nth_image(tmp_path: Path, capsys
     assert [m.data for t, _, m in read_log(out) if t == "/camera/image"] == images[::2]
 
 
-@pytest.mark.parametrize("stride", ["0", "-2"])
-def test_bad_frame_stride_is_exit_2_with_one_line_and_no_output(tmp_path: Path, stride: str) -> None:
+@pytest.mark.parametrize(("stride", "shown"), [("0", "0"), ("-2", "-2"), ("1.5", "'1.5'"), ("fast", "'fast'")])
+def test_bad_frame_stride_is_exit_2_with_one_line_and_no_output(tmp_path: Path, stride: str, shown: str) -> None:
     cap = tmp_path / "cap"
     make_radar(cap, small_cfg(), 2)
     out = tmp_path / "out.mcap"
     res = run_cli(str(cap), "-o", str(out), "--frame-stride", stride)
     err = res.stderr.decode().strip()
     assert res.returncode == 2, err
-    assert err.splitlines() == [f"radlog: error: --frame-stride must be a whole number >= 1, got {stride}"]
+    assert err.splitlines() == [f"radlog: error: --frame-stride must be 'auto' or a whole number >= 1, got {shown}"]
     assert not out.exists()
+
+
+def test_auto_frame_stride_keeps_at_most_15_radar_frames_a_second() -> None:
+    from radlog.stages.ingest import AUTO_MAX_FRAME_RATE_HZ, auto_frame_stride, parse_frame_stride
+
+    assert AUTO_MAX_FRAME_RATE_HZ == 15.0
+    rates_hz = {30.0: 2, 20.0: 2, 15.0: 1, 10.0: 1, 60.0: 4, 16.0: 2, 5.0: 1}
+    assert {hz: auto_frame_stride(1.0 / hz) for hz in rates_hz} == rates_hz
+    assert auto_frame_stride(None) == auto_frame_stride(0.0) == auto_frame_stride(float("nan")) == 1
+    assert parse_frame_stride("auto") is None and parse_frame_stride(" AUTO ") is None
+    assert parse_frame_stride("3") == 3
+
+
+def test_frame_stride_auto_is_the_radar_rates_stride_and_the_metadata_holds_it(tmp_path: Path) -> None:
+    """The 30 fps test radar: auto keeps every other frame, as --frame-stride 2 does, and says 2 in its record."""
+    from radlog.logio.provenance import parse_chain
+    from radlog.logio.reader import open_log
+
+    cfg = small_cfg()
+    assert abs(cfg.frame_period_s - 1 / 30) < 1e-9
+    cap = tmp_path / "cap"
+    make_radar(cap, cfg, 5)
+    make_camera(cap, 10, START_NS + 5_000_000, round(cfg.frame_period_s * 1e9) // 2)
+    logs = {}
+    for stride in ("auto", "2", "1"):
+        out = tmp_path / f"{stride}.mcap"
+        res = run_cli(str(cap), "-o", str(out), "--frame-stride", stride)
+        assert res.returncode == 0, res.stderr.decode()
+        with open_log(str(out)) as reader:
+            (record,) = parse_chain(reader.provenance())
+        logs[stride] = ([(topic, t) for topic, t, _ in read_log(out)], record.config["frame_stride"])
+    assert logs["auto"] == logs["2"] and logs["auto"][1] == 2
+    assert logs["1"][1] == 1 and len(logs["1"][0]) > len(logs["2"][0])
