@@ -41,6 +41,13 @@ def match(
     weights: DiscriminatorWeightsOpt = None,
     point_model: PointModelOpt = None,
     threshold: Annotated[float, typer.Option("--threshold", help="Smallest match probability assigned.")] = 0.5,
+    continue_threshold: Annotated[
+        float,
+        typer.Option(
+            "--continue-threshold",
+            help="Smaller probability at which an established camera track keeps its radar object (0: off).",
+        ),
+    ] = 0.2,
     window: Annotated[int, typer.Option("--window", help="Vote window (radar frames).")] = 15,
     min_votes: Annotated[int, typer.Option("--min-votes", help="Votes a track pair needs in the window.")] = 5,
     lookahead: Annotated[
@@ -64,12 +71,13 @@ def match(
     """Match radar detections to camera boxes without an extrinsic -> /calib/pairs.
 
     Per radar frame (paired with the image nearest in time, within half a frame): the discriminator's
-    probabilities, a one-to-one assignment (Hungarian, --threshold), tracks on both sides and votes over
-    --window frames; each confirmed match becomes a correspondence (radar point and box centre moved to the
-    object's centre by the point-pair model, with the pair's 1σ; the pixel moved to the radar frame's time),
-    unless the image border or a nearer box cuts its box or the range limit its radar extent: then it is
-    written with the reason in cut_by, and radlog solve leaves it out (--no-cut-pairs: not written).
-    All input channels are copied.
+    probabilities, a one-to-one assignment (Hungarian, --threshold; --continue-threshold for the boxes of
+    camera tracks the votes already tie to a radar object), tracks on both sides and votes over --window
+    frames; each confirmed match becomes a correspondence (radar point and box centre moved to the object's
+    centre by the point-pair model, with the pair's 1σ; the pixel moved to the radar frame's time), unless the
+    image border or a nearer box cuts its box or the range limit its radar extent: then it is written with the
+    reason in cut_by, and radlog solve leaves it out (--no-cut-pairs: not written).  All input channels are
+    copied.
     """
     from radlog.calib.matching import MatchConfig
     from radlog.stages.match import MatchStageConfig, find_labels, print_summary, run_match
@@ -77,6 +85,7 @@ def match(
     cfg = MatchStageConfig(
         match=MatchConfig(
             threshold=threshold,
+            continue_threshold=continue_threshold if continue_threshold != 0 else None,
             window_frames=window,
             min_votes=min_votes,
             lookahead_frames=lookahead,

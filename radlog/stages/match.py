@@ -52,6 +52,7 @@ from radlog.calib.matching import (
     MatchVoter,
     RadarTracker,
     assign,
+    assign_strongest,
     bearing_gate,
     box_bearing_rad,
     box_iou,
@@ -462,8 +463,32 @@ class MatchEngine:
             open_right=right,
         )
         rows, cols = assign(prob, mc.threshold)
+        if mc.continue_threshold is not None:
+            rows, cols = self._continue_tracks(prob, rows, cols, frame, image, mc.continue_threshold)
         entry = _Assigned(frame, image, rows, cols, prob, target_ns, image.tracks.track_id[cols], frame.xyz_m[rows, :2])
         return self._vote(entry, frame.t_ns)
+
+    def _continue_tracks(
+        self,
+        prob: FloatArray,
+        rows: npt.NDArray[np.int64],
+        cols: npt.NDArray[np.int64],
+        frame: RadarFrame,
+        image: ImageFrame,
+        threshold: float,
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+        """``rows, cols`` plus the continuations (:attr:`MatchConfig.continue_threshold`) among the rest."""
+        free_r = np.setdiff1d(np.arange(prob.shape[0]), rows)
+        free_c = np.setdiff1d(np.arange(prob.shape[1]), cols)
+        if free_r.size == 0 or free_c.size == 0:
+            return rows, cols
+        est = self.voter.established(image.tracks.track_id[free_c], frame.xyz_m[free_r, :2], frame.t_ns * 1e-9)
+        r2, c2 = assign_strongest(prob[np.ix_(free_r, free_c)], est, threshold)
+        if r2.size == 0:
+            return rows, cols
+        r_all, c_all = np.concatenate([rows, free_r[r2]]), np.concatenate([cols, free_c[c2]])
+        order = np.argsort(r_all, kind="stable")
+        return r_all[order], c_all[order]
 
     def _pairs_message(
         self,

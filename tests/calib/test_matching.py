@@ -14,6 +14,7 @@ from radlog.calib.matching import (
     MatchVoter,
     RadarTracker,
     assign,
+    assign_strongest,
     bearing_gate,
     box_bearing_rad,
     box_iou,
@@ -205,3 +206,38 @@ def test_occluded_boxes_are_those_a_nearer_box_covers() -> None:
     # the nearer box is never the occluded one, however much the farther one overlaps it
     assert not occluded_boxes(boxes[[1, 0]], 0.0)[0]
     assert not occluded_boxes(boxes, 1.0).any() and occluded_boxes(np.zeros((0, 4)), 0.2).shape == (0,)
+
+
+def test_established_pairs_are_those_the_window_already_confirms() -> None:
+    v = MatchVoter(window_frames=6, min_votes=3, gate_m=1.0, speed_mps=0.0)
+    here, far = np.array([0.0, 10.0]), np.array([5.0, 10.0])
+    for k in range(3):
+        v.add(np.array([7, 8]), np.array([here, far]), 0.1 * k)
+    near, aside = here + np.array([0.4, 0.0]), here + np.array([3.0, 0.0])
+    points = np.array([near, far, aside])  # near track 7's votes, at track 8's, near neither
+    est = v.established(np.array([7, 8, 9]), points, 0.3)
+    assert est.tolist() == [[True, False, False], [False, True, False], [False, False, False]]
+    assert v.established(np.array([7]), np.zeros((0, 2)), 0.3).shape == (0, 1)
+    # a track whose votes split between two places is established at neither
+    for k in range(3, 6):
+        v.add(np.array([7]), np.array([far]), 0.1 * k)
+    assert not v.established(np.array([7]), np.array([here, far]), 0.6).any()
+
+
+def test_assign_strongest_takes_weak_allowed_pairs_one_to_one() -> None:
+    prob = np.array([[0.3, 0.25], [0.28, 0.1], [0.9, 0.9]])
+    allowed = np.array([[True, True], [True, True], [False, False]])
+    rows, cols = assign_strongest(prob, allowed, 0.2)
+    assert list(zip(rows.tolist(), cols.tolist(), strict=True)) == [(0, 1), (1, 0)]  # 0.25 + 0.28 > 0.3 + 0.1
+    rows, cols = assign_strongest(prob, allowed, 0.29)
+    assert list(zip(rows.tolist(), cols.tolist(), strict=True)) == [(0, 0)]
+    assert assign_strongest(prob, np.zeros_like(allowed), 0.1)[0].size == 0
+    with pytest.raises(ValueError, match="alike"):
+        assign_strongest(prob, allowed[:2], 0.1)
+
+
+def test_continue_threshold_must_lie_below_the_threshold() -> None:
+    MatchConfig(continue_threshold=0.2).validate()
+    for bad in (0.0, 0.6, -0.1):
+        with pytest.raises(ConfigError, match="continuation"):
+            MatchConfig(continue_threshold=bad).validate()
