@@ -98,8 +98,8 @@ class MatchConfig:
     is established (at least ``min_votes`` of its votes in the window, and most of them, agree with a radar
     detection left unassigned) is assigned that detection when their probability is at least this; the
     strongest such pairs, one to one.  The frames where a tracked car is seen end-on, or far, score low; the
-    votes vouch for them.  None: off (one threshold).  On the parking-lot minutes (seeds 0-7; 0.1, 0.2, 0.3
-    and 0.35 tried on them), 0.2 raised recall 0.850-0.977 -> 0.908-0.985 and lowered precision
+    votes vouch for them.  None: off (one threshold).  On the parking-lot minutes (seeds 0-7; 0.1 on seed 0,
+    0.2, 0.3 and 0.35 tried on them), 0.2 raised recall 0.850-0.977 -> 0.908-0.985 and lowered precision
     0.980-0.996 -> 0.977-0.996; the mean rotation error went 0.39 -> 0.36 deg."""
     vote_gate_m: float = 1.5
     """Votes agree when their radar points lie this close (m, x/y plane), plus ``vote_speed_mps`` * time apart."""
@@ -427,6 +427,14 @@ class MatchVoter:
         while len(self._frames) > self.window_frames:
             self._frames.popleft()
 
+    def _votes_by_track(self) -> dict[int, list[tuple[float, float, float]]]:
+        """The window's votes ``(x_m, y_m, t_s)``, by camera track."""
+        votes: dict[int, list[tuple[float, float, float]]] = {}
+        for frame in self._frames:
+            for c, x, y, t in frame:
+                votes.setdefault(c, []).append((x, y, t))
+        return votes
+
     def established(self, camera_tracks: IntArray, xy_m: FloatArray, t_s: float) -> npt.NDArray[np.bool_]:
         """``[N, M]`` whether radar point ``xy_m[n]`` (m, ``[N, 2]``) at ``t_s`` agrees with at least ``min_votes``
         of the window's votes of camera track ``camera_tracks[m]`` (``[M]``), and with most of them: a pair the
@@ -436,10 +444,7 @@ class MatchVoter:
         out = np.zeros((xy.shape[0], tracks.size), dtype=bool)
         if xy.shape[0] == 0 or tracks.size == 0:
             return out
-        votes: dict[int, list[tuple[float, float, float]]] = {}
-        for frame in self._frames:
-            for c, x, y, t in frame:
-                votes.setdefault(c, []).append((x, y, t))
+        votes = self._votes_by_track()
         for m, track in enumerate(tracks.tolist()):
             v = np.asarray(votes.get(track, []), dtype=np.float64).reshape(-1, 3)
             if v.shape[0] < self.min_votes:
@@ -452,10 +457,7 @@ class MatchVoter:
     def confirmed(self, camera_tracks: IntArray, xy_m: FloatArray, t_s: float) -> npt.NDArray[np.bool_]:
         """``[K]`` whether each current assignment (already added) is confirmed by the window's votes."""
         xy = np.asarray(xy_m, dtype=np.float64).reshape(-1, 2)
-        votes: dict[int, list[tuple[float, float, float]]] = {}
-        for frame in self._frames:
-            for c, x, y, t in frame:
-                votes.setdefault(c, []).append((x, y, t))
+        votes = self._votes_by_track()
         out = np.zeros(xy.shape[0], dtype=bool)
         for k, c in enumerate(camera_tracks):
             v = np.asarray(votes.get(int(c), []), dtype=np.float64).reshape(-1, 3)
