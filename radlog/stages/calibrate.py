@@ -181,7 +181,7 @@ def camera_slots(config: IngestConfig) -> tuple[int, int] | None:
     """The radar slots of ``config.frame_stride`` (:func:`radlog.stages.ingest.radar_slots`) read from the
     capture's radar config and start time, for a process that reads only the camera (None for stride 1)."""
     from radlog.radar.formats import load_radar_config
-    from radlog.stages.ingest import capture_start_ns, radar_config_path, radar_slots, resolve_frame_stride
+    from radlog.stages.ingest import capture_start_ns, radar_config_path, radar_slots
 
     config = resolve_frame_stride(config)
     if config.stride == 1:
