@@ -162,21 +162,27 @@ def assign(prob: FloatArray, threshold: float) -> tuple[IntArray, IntArray]:
     weak pairs in place of one strong one just to assign more rows.  Returns ``(rows [K], cols [K])``, sorted
     by row.
     """
-    from scipy.optimize import linear_sum_assignment
-
     p = np.asarray(prob, dtype=np.float64)
     if p.ndim != 2:
         raise ValueError(f"prob must be [N, M], got shape {p.shape}")
-    n, m = p.shape
     if p.size == 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
     eps = 1e-9
     q = np.clip(p, eps, 1 - eps)
     logit = np.log(q) - np.log1p(-q)
-    ok = (p >= threshold) & (logit > 0)
+    return _assign_allowed(logit, (p >= threshold) & (logit > 0))
+
+
+def _assign_allowed(gain: FloatArray, ok: npt.NDArray[np.bool_]) -> tuple[IntArray, IntArray]:
+    """The one-to-one assignment of rows to columns of ``gain [N, M]`` that maximises the summed gain over
+    ``ok [N, M]`` pairs; every row may also stay unassigned (a zero-cost dummy column of its own).  Returns
+    ``(rows [K], cols [K])``, sorted by row, of ``ok`` pairs only."""
+    from scipy.optimize import linear_sum_assignment
+
+    n, m = gain.shape
     big = 1e9
     cost = np.full((n, m + n), big)
-    cost[:, :m] = np.where(ok, -logit, big)
+    cost[:, :m] = np.where(ok, -gain, big)
     cost[np.arange(n), m + np.arange(n)] = 0.0
     rows, cols = linear_sum_assignment(cost)
     keep = cols < m
@@ -373,8 +379,6 @@ def assign_strongest(prob: FloatArray, allowed: npt.NDArray[np.bool_], threshold
     """One-to-one assignment maximising the summed probability over the pairs of ``prob [N, M]`` that are
     ``allowed [N, M]`` and at least ``threshold`` (any threshold: unlike :func:`assign`'s log-odds, a weak pair
     still adds).  Returns ``(rows [K], cols [K])``, sorted by row."""
-    from scipy.optimize import linear_sum_assignment
-
     p = np.asarray(prob, dtype=np.float64)
     mask = np.asarray(allowed, dtype=bool)
     if p.ndim != 2 or mask.shape != p.shape:
@@ -382,15 +386,7 @@ def assign_strongest(prob: FloatArray, allowed: npt.NDArray[np.bool_], threshold
     ok = mask & (p >= threshold)
     if not ok.any():
         return np.zeros(0, np.int64), np.zeros(0, np.int64)
-    n, m = p.shape
-    cost = np.full((n, m + n), 1e9)  # every row may stay unassigned: a zero-cost dummy column of its own
-    cost[:, :m] = np.where(ok, -p, 1e9)
-    cost[np.arange(n), m + np.arange(n)] = 0.0
-    rows, cols = linear_sum_assignment(cost)
-    keep = cols < m
-    rows, cols = rows[keep], cols[keep]
-    keep = ok[rows, cols]
-    return rows[keep].astype(np.int64), cols[keep].astype(np.int64)
+    return _assign_allowed(p, ok)
 
 
 # ------------------------------------------------------------------------------------------------ votes
