@@ -128,6 +128,7 @@ from radlog.geometry.pnp import (
     ObjectBiases,
     PairSigmas,
     SolverConfig,
+    object_bias_arrays,
     object_offset_pixels,
     shared_offset_meat,
     solve_extrinsic,
@@ -954,8 +955,7 @@ def fit_rotation(
     sig = None if sigmas is None else np.asarray(sigmas, dtype=np.float64).reshape(-1, 5)
     if sig is not None and sig.shape[0] != p.shape[0]:
         raise InputError(f"sigmas must have shape [{p.shape[0]}, 5], got {list(sig.shape)}")
-    if object_biases is not None and np.asarray(object_biases.group).shape != (p.shape[0],):
-        raise InputError(f"object_biases must have one entry per pair ({p.shape[0]})")
+    bias_arrays = object_bias_arrays(object_biases, p.shape[0])  # (group [N], σ [N, 5]), checked
     pix_var = np.full((p.shape[0], 2), solver.pixel_sigma_px**2)
     if sig is not None:
         pix_var = np.where(np.isfinite(sig[:, 3:5]) & (sig[:, 3:5] > 0), sig[:, 3:5], solver.pixel_sigma_px) ** 2
@@ -1036,8 +1036,8 @@ def fit_rotation(
     except np.linalg.LinAlgError as err:
         raise CalibrationError(f"rotation fit is singular on {inl.size} inliers") from err
     meat = h
-    if object_biases is not None:
-        meat = h + _object_bias_meat(object_biases, inl, p, has_el, a, w_final, d_uv_d_p)
+    if bias_arrays is not None:
+        meat = h + _object_bias_meat(*bias_arrays, inl, p, has_el, a, w_final, d_uv_d_p)
     cov = h_inv @ meat @ h_inv
     chi2 = float(np.sum(s2[inl])) / max(2 * inl.size - 3, 1)
     if inflate_by_chi2:
@@ -1046,7 +1046,8 @@ def fit_rotation(
 
 
 def _object_bias_meat(
-    biases: ObjectBiases,
+    group: npt.NDArray[np.int64],
+    sigma: FloatArray,
     inl: IntArray,
     points_radar: FloatArray,
     has_elevation: npt.NDArray[np.bool_],
@@ -1056,19 +1057,16 @@ def _object_bias_meat(
 ) -> FloatArray:
     """``Σ_k B_k B_kᵀ [3, 3]`` over the objects of the inliers ``inl``: ``B_k = Σ_{i∈k} a_iᵀ W_i ∂uv_i σ_i`` for
     the five offsets (radar point along the horizontal line of sight, across it, up — m, radar frame — and the
-    pixel along u and v), ``a_i`` the whitened Jacobian, ``W_i`` the whitening; a negative group is an object of
-    its own; a row without elevation has no height offset (its height is free)."""
-    group = np.asarray(biases.group, dtype=np.int64)[inl]
-    sig = np.column_stack(
-        [np.asarray(x, dtype=np.float64)[inl] for x in (biases.radial_m, biases.tangential_m, biases.height_m,
-                                                         biases.u_px, biases.v_px)]
-    )  # fmt: skip
+    pixel along u and v; ``group [N]``, ``sigma [N, 5]`` from :func:`~radlog.geometry.pnp.object_bias_arrays`),
+    ``a_i`` the whitened Jacobian, ``W_i`` the whitening; a negative group is an object of its own; a row without
+    elevation has no height offset (its height is free)."""
+    sig = sigma[inl].copy()
     sig[~has_elevation[inl], 2] = 0.0
     p = points_radar[inl]
     d_uv = object_offset_pixels(d_uv_d_point[inl], np.arctan2(p[:, 0], p[:, 1]))  # [n, 5, 2]
-    de = np.einsum("nij,ndj->ndi", whiten[inl], d_uv) * np.nan_to_num(sig)[:, :, None]  # whitened, per 1σ
+    de = np.einsum("nij,ndj->ndi", whiten[inl], d_uv) * sig[:, :, None]  # whitened, per 1σ
     response = np.einsum("nig,ndi->ndg", a[inl], de)  # [n, 5, 3]
-    return shared_offset_meat(response, group)
+    return shared_offset_meat(response, group[inl])
 
 
 # ------------------------------------------------------------------------------------------------------------

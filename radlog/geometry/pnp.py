@@ -681,8 +681,9 @@ def _validate_sigmas(sigmas: PairSigmas | None, n: int) -> FloatArray | None:
     return np.stack(cols, axis=-1)
 
 
-def _validate_object_biases(biases: ObjectBiases | None, n: int) -> tuple[npt.NDArray[np.int64], FloatArray] | None:
-    """``(group [N], σ [N, 5])`` (radial, tangential, height m; u, v px) from ``biases``; None without them."""
+def object_bias_arrays(biases: ObjectBiases | None, n: int) -> tuple[npt.NDArray[np.int64], FloatArray] | None:
+    """``(group [N], σ [N, 5])`` (radial, tangential, height m; u, v px) from ``biases`` of ``n`` pairs; None
+    without them.  Raises :class:`InputError` for a wrong shape, non-integer groups or a σ not finite and >= 0."""
     if biases is None:
         return None
     group = np.asarray(biases.group)
@@ -775,7 +776,7 @@ def solve_extrinsic(
     p_in, uv_in, vr_in, vp_in = _validate(points_radar, uv_px, velocities_radar_mps, velocities_px_per_s)
     n_in = p_in.shape[0]
     sig_in = _validate_sigmas(sigmas, n_in)
-    bias_in = _validate_object_biases(object_biases, n_in)
+    bias_in = object_bias_arrays(object_biases, n_in)
     if cfg.sampling == "blocks":
         size = cfg.image_size
         if size is None:
