@@ -131,20 +131,21 @@ def parse_duration_s(text: str, option: str) -> float:
 
 def online_config(
     *,
-    window: str = "30s",
-    step: str = "5s",
-    detect_block: str = "",
-    reference: str = "running",
-    online_test: str = "rotation",
-    online_statistic: str = "glr",
-    glr_threshold: float | None = None,
-    glr_blocks: int | None = None,
-    glr_clip: str = "window",
-    cusum_drift: float | None = None,
-    cusum_threshold: float | None = None,
-    cusum_cap: float | None = None,
+    window: str,
+    step: str,
+    detect_block: str,
+    reference: str,
+    online_test: str,
+    online_statistic: str,
+    glr_threshold: float | None,
+    glr_blocks: int | None,
+    glr_clip: str,
+    cusum_drift: float | None,
+    cusum_threshold: float | None,
+    cusum_cap: float | None,
 ) -> OnlineConfig:
-    """The :class:`~radlog.calib.online.OnlineConfig` of the shared online options (None: the test's default).
+    """The :class:`~radlog.calib.online.OnlineConfig` of the shared online options, as a command received them
+    (their defaults are the commands' own; None: the test's default).
 
     Raises:
         InputError: a bad duration or an unknown choice (from ``OnlineConfig`` itself, naming the option).
