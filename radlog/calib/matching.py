@@ -101,6 +101,14 @@ class MatchConfig:
     votes vouch for them.  None: off (one threshold).  On the parking-lot minutes (seeds 0-7; 0.1 on seed 0,
     0.2, 0.3 and 0.35 tried on them), 0.2 raised recall 0.850-0.977 -> 0.908-0.985 and lowered precision
     0.980-0.996 -> 0.977-0.996; the mean rotation error went 0.39 -> 0.36 deg."""
+    min_box_score: float = 0.4
+    """Boxes whose detector score is below this are tracked but not matched (every pair with them scores 0, and
+    they give the bearing cue nothing).  A weak box is most often a false one (part of a car, two objects merged,
+    a box left over beside a cut one), and the votes and the continuation carry a track through the frames where
+    its true box scores low.  0: every box the detector kept (its own threshold is 0.3).  Chosen on seed 0 of the
+    parking-lot minutes, whose false matches were mostly weak boxes (0.4, then checked on seeds 1-9): precision
+    0.977-0.995 -> 0.981-0.997 on seeds 0-9 (seed 0: 0.977 -> 0.981), recall within 0.005 (down to 0.906 on seed
+    6), rotation error within 0.04 deg (mean of seeds 0-7 0.361 -> 0.371 deg)."""
     vote_gate_m: float = 1.5
     """Votes agree when their radar points lie this close (m, x/y plane), plus ``vote_speed_mps`` * time apart."""
     vote_speed_mps: float = 3.0
@@ -134,6 +142,8 @@ class MatchConfig:
             raise ConfigError("missed-frame limits and bearing_min_weight must be >= 0")
         if not 0.0 <= self.occlusion_max_overlap <= 1.0:
             raise ConfigError(f"occlusion overlap must be in [0, 1], got {self.occlusion_max_overlap}")
+        if not 0.0 <= self.min_box_score <= 1.0:
+            raise ConfigError(f"min box score must be in [0, 1], got {self.min_box_score}")
         if self.continue_threshold is not None and not 0.0 < self.continue_threshold <= self.threshold:
             raise ConfigError(
                 f"continuation threshold must be in (0, threshold {self.threshold}], got {self.continue_threshold}"

@@ -109,11 +109,11 @@ def samples_from_log(det_log: str | Path, labels_path: str | Path) -> tuple[Rada
                 continue
             if cam is None:
                 continue
-            t_ns, boxes, classes, emb, name = decode_image_detections(m.decode(), m.log_time_ns)
-            zeros_i, zeros_f = np.zeros(boxes.shape[0], np.int64), np.zeros(boxes.shape[0])
+            d = decode_image_detections(m.decode(), m.log_time_ns)
+            zeros_i, zeros_f = np.zeros(d.boxes_px.shape[0], np.int64), np.zeros(d.boxes_px.shape[0])
             empty = BoxTracks(zeros_i, zeros_f, zeros_f, zeros_f, zeros_i)  # no tracks needed for association
-            image = ImageFrame(t_ns, boxes, classes, emb, name, empty)
-            objs = {int(o["object_id"]): o for o in truth.camera.get(t_ns, [])}
+            image = ImageFrame(*d, empty)
+            objs = {int(o["object_id"]): o for o in truth.camera.get(d.t_ns, [])}
             for j, oid in enumerate(truth.camera_ids(image)):
                 o = objs.get(int(oid))
                 if o is None or o.get("truncated", False) or str(o["class"]) not in DETECTOR_CLASS:
@@ -122,7 +122,7 @@ def samples_from_log(det_log: str | Path, labels_path: str | Path) -> tuple[Rada
                 if centre_cam[0, 2] <= 0.5:
                     continue
                 c_cls.append(DETECTOR_CLASS[str(o["class"])])
-                c_box.append(boxes[j])
+                c_box.append(d.boxes_px[j])
                 c_uv.append(project_camera_points(centre_cam, cam)[0])
                 c_key.append(f"{det_log}:{int(oid)}")
     radar = RadarSamples(

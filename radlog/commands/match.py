@@ -48,6 +48,10 @@ def match(
             help="Smaller probability at which an established camera track keeps its radar object (0: off).",
         ),
     ] = 0.2,
+    min_box_score: Annotated[
+        float,
+        typer.Option("--min-box-score", help="Boxes the camera detector scored below this are tracked, not matched."),
+    ] = 0.4,
     window: Annotated[int, typer.Option("--window", help="Vote window (radar frames).")] = 15,
     min_votes: Annotated[int, typer.Option("--min-votes", help="Votes a track pair needs in the window.")] = 5,
     lookahead: Annotated[
@@ -86,6 +90,7 @@ def match(
         match=MatchConfig(
             threshold=threshold,
             continue_threshold=continue_threshold if continue_threshold != 0 else None,
+            min_box_score=min_box_score,
             window_frames=window,
             min_votes=min_votes,
             lookahead_frames=lookahead,

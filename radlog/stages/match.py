@@ -136,6 +136,8 @@ class ImageFrame(NamedTuple):
     boxes_px: FloatArray
     """``[M, 4]``."""
     class_name: tuple[str, ...]
+    score: FloatArray
+    """``[M]``: the camera detector's confidence of each box."""
     embedding: FloatArray
     """``[M, Di]``."""
     embedding_name: str
@@ -173,8 +175,22 @@ def decode_radar_detections(msg: Any, log_time_ns: int) -> RadarFrame:
     )
 
 
-def decode_image_detections(msg: Any, log_time_ns: int) -> tuple[int, FloatArray, tuple[str, ...], FloatArray, str]:
-    """(t_ns, boxes [M, 4], classes, embeddings [M, Di], embedding name) of a radlog.ImageDetections."""
+class DecodedImageDetections(NamedTuple):
+    """The fields of a radlog.ImageDetections the matcher uses."""
+
+    t_ns: int
+    boxes_px: FloatArray
+    """``[M, 4]``: x_min, y_min, x_max, y_max."""
+    class_name: tuple[str, ...]
+    score: FloatArray
+    """``[M]``."""
+    embedding: FloatArray
+    """``[M, Di]``."""
+    embedding_name: str
+
+
+def decode_image_detections(msg: Any, log_time_ns: int) -> DecodedImageDetections:
+    """A radlog.ImageDetections's boxes, classes, scores and embeddings."""
     from radlog.logio.timeconv import timestamp_to_ns
 
     dets = list(msg.detections)
@@ -185,7 +201,9 @@ def decode_image_detections(msg: Any, log_time_ns: int) -> tuple[int, FloatArray
         raise LogFormatError(f"{Topic.CAMERA_DETECTIONS}: embeddings of different sizes in one image")
     emb = np.array([list(d.embedding) for d in dets], dtype=np.float64).reshape(m, dims.pop() if dims else 0)
     t_ns = timestamp_to_ns(msg.timestamp) if msg.HasField("timestamp") else log_time_ns
-    return t_ns, boxes, tuple(d.class_name or "unknown" for d in dets), emb, msg.embedding_name
+    classes = tuple(d.class_name or "unknown" for d in dets)
+    scores = np.array([d.score for d in dets], dtype=np.float64)
+    return DecodedImageDetections(t_ns, boxes, classes, scores, emb, msg.embedding_name)
 
 
 #: Called by the engine for every paired frame: (radar frame, image, features [N, M, F], pixel shift [M, 2]).
@@ -287,10 +305,10 @@ class MatchEngine:
             self._pending.append(frame._replace(track_id=ids))
             self.radar_frames += 1
             return self._drain(final=False)
-        t_ns, boxes, classes, emb, name = decode_image_detections(message.decode(), message.log_time_ns)
-        tracks = self.box_tracker.update(boxes, t_ns * 1e-9)
-        self._images.append(ImageFrame(t_ns, boxes, classes, emb, name, tracks))
-        self._last_image_ns = t_ns
+        d = decode_image_detections(message.decode(), message.log_time_ns)
+        tracks = self.box_tracker.update(d.boxes_px, d.t_ns * 1e-9)
+        self._images.append(ImageFrame(*d, tracks))
+        self._last_image_ns = d.t_ns
         while len(self._images) > 8:
             self._images.popleft()
         return self._drain(final=False)
@@ -451,6 +469,9 @@ class MatchEngine:
             return []
         mc = self.config.match
         prob = self.model.probability(feats)
+        weak = image.score < mc.min_box_score
+        if weak.any():  # tracked, not matched
+            prob = np.where(weak[None, :], 0.0, prob)
         bearing = box_bearing_rad(image.boxes_px, fx, cx)
         self.bearing.add(frame.azimuth_rad[:, None] - bearing[None, :], prob)
         left, right = self.border_sides(image.boxes_px)

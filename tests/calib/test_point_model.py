@@ -173,3 +173,39 @@ def test_object_biases_read_the_box_size_back_from_the_pixel_sigma() -> None:
     assert height[0] == 0.2
     assert u_px[1] == 0.0 and v_px[1] == 0.0  # no pixel sigma: no box to scale by
     assert radial[1] == m.default.bias_radial_m and across[1] == m.default.bias_tangential_m
+
+
+def test_samples_from_a_detection_log_pair_each_detection_and_box_with_its_object(tmp_path: Path) -> None:
+    """The training samples of a detection log: each radar detection and each box with its labelled object's
+    centre (radar frame; projected into the image), keyed by log and object."""
+    import json
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).parents[1] / "stages"))
+    from synth_detections import R_CAMERA_RADAR, T_CAMERA_RADAR, write_synthetic_log
+
+    from radlog.calib.point_model_train import samples_from_log
+
+    log = write_synthetic_log(tmp_path / "det.mcap", seed=5, seconds=0.5)
+    labels = tmp_path / "labels.jsonl"
+    lines = [json.loads(line) for line in labels.read_text().splitlines()]
+    centres = {}
+    for rec in lines:  # the camera records get their objects' 3D boxes in the camera frame (as the simulator's do)
+        if rec["sensor"] == "radar":
+            centres = {o["object_id"]: np.asarray(o["box3d_radar"]["center_m"]) for o in rec["objects"]}
+        else:
+            for o in rec["objects"]:
+                o["box3d_camera"] = {"center_m": (R_CAMERA_RADAR @ centres[o["object_id"]] + T_CAMERA_RADAR).tolist()}
+    labels.write_text("".join(json.dumps(rec) + "\n" for rec in lines))
+    radar, camera = samples_from_log(log, labels)
+    assert len(radar.class_name) > 10 and len(camera.class_name) > 10
+    assert set(radar.class_name) <= {"car", "person", "cyclist"} and set(camera.class_name) <= {"car", "person"}
+    assert radar.detection_m.shape == radar.centre_m.shape == (len(radar.object_key), 3)
+    # each detection lies in its object's footprint (grown by the labels' 0.5 m margin; a car is 4.5 m long), and
+    # most at its near surface, about half the object's depth (+ noise) from the centre
+    off = np.hypot(*(radar.detection_m - radar.centre_m)[:, :2].T)
+    assert np.all(off < 2.8) and np.median(off) < 1.2
+    # the box is the projected 3D box: its centre lies near the projected centre
+    box_centre = (camera.boxes_px[:, :2] + camera.boxes_px[:, 2:]) / 2
+    assert np.median(np.abs(box_centre - camera.centre_uv_px)) < 10.0
+    assert all(k.startswith(f"{log}:") for k in camera.object_key)

@@ -326,7 +326,7 @@ def test_scorer_leaves_range_cut_detections_out_of_the_uncut_recall(tmp_path: Pa
     truth = GroundTruth(labels)
     one = np.zeros(1)
     tracks = BoxTracks(np.zeros(1, np.int64), one, one, one, np.ones(1, np.int64))
-    image = ImageFrame(0, np.array([[100.0, 100.0, 200.0, 160.0]]), ("car",), np.zeros((1, 1)), "x", tracks)
+    image = ImageFrame(0, np.array([[100.0, 100.0, 200.0, 160.0]]), ("car",), one, np.zeros((1, 1)), "x", tracks)
     frame = _frame_with([[0.0, 24.0, 0.0], [0.5, 23.5, 0.0]])  # two detections of object 5
     for cut, uncut in (([True, True], 0), ([True, False], 1), ([False, False], 1)):
         scorer = MatchScorer(truth, radar_cut=lambda f, c=cut: np.array(c))
@@ -380,3 +380,46 @@ def test_ground_truth_places_radar_detections_by_their_ground_footprint(tmp_path
     assert ids.tolist() == [7, 7, 7, 3, -1, -1]
     assert truth.radar_ids(_frame_with([[0.0, 20.0, 0.0]], frame_index=5)).tolist() == [-1]  # unlabelled frame
     assert truth.radar_ids(_frame_with([])).shape == (0,)
+
+
+def test_continuation_needs_an_established_track(weights: Path) -> None:
+    """A box left unassigned at the threshold keeps the radar object its camera track's votes tie it to, at the
+    lower continuation threshold; a box of a track without such votes is not continued, and neither is a pair
+    below the continuation threshold."""
+    from radlog.calib.matching import BoxTracks
+    from radlog.models.discriminator import load_discriminator
+    from radlog.stages.match import ImageFrame, MatchEngine
+
+    engine = MatchEngine(MatchStageConfig(weights=str(weights)), "src", load_discriminator(str(weights)))
+    for k in range(6):  # track 7's votes: radar detection 0's place; track 8 has none
+        engine.voter.add(np.array([7]), np.array([[0.0, 20.0]]), k * 0.05 - 0.3)
+    frame = _frame_with([[0.0, 20.0, 0.0], [6.0, 12.0, 0.0]])
+    one = np.ones(2)
+    tracks = BoxTracks(np.array([7, 8], np.int64), one, one, one, np.full(2, 50, np.int64))
+    boxes = np.array([[100.0, 100.0, 200.0, 160.0], [400.0, 100.0, 500.0, 160.0]])
+    image = ImageFrame(0, boxes, ("car", "car"), np.full(2, 0.9), np.zeros((2, 1)), "x", tracks)
+    none = np.zeros(0, np.int64)
+    for prob, expected in (
+        ([[0.3, 0.1], [0.1, 0.45]], [(0, 0)]),  # below the 0.5 threshold: only the established pair is kept
+        ([[0.15, 0.1], [0.1, 0.45]], []),  # the established pair below the continuation threshold
+    ):
+        rows, cols = engine._continue_tracks(np.array(prob), none, none, frame, image, 0.2)
+        assert list(zip(rows.tolist(), cols.tolist(), strict=True)) == expected
+
+
+def test_weak_boxes_are_tracked_but_not_matched(weights: Path, tmp_path: Path) -> None:
+    """Boxes whose detector score is below ``min_box_score`` get no match (the synthetic boxes score 0.9)."""
+    from dataclasses import replace
+
+    log = write_synthetic_log(tmp_path / "det.mcap", seed=3)
+    base = MatchStageConfig(weights=str(weights))
+    runs = {}
+    for min_score in (0.0, 0.85, 0.95):
+        cfg = replace(base, match=replace(base.match, min_box_score=min_score))
+        runs[min_score] = run_match(cfg, str(log), str(tmp_path / f"{min_score}.mcap"), quiet=True)
+    assert runs[0.0].score is not None and runs[0.95].score is not None
+    assert runs[0.0].score.pairs > 50 and runs[0.85].engine.pairs_out == runs[0.0].engine.pairs_out
+    assert runs[0.95].score.pairs == 0
+    assert runs[0.95].engine.paired_frames == runs[0.0].engine.paired_frames  # the frames are still paired
+    with pytest.raises(ConfigError, match="min box score"):
+        replace(base.match, min_box_score=1.5).validate()
