@@ -80,19 +80,20 @@ Its price: on the street-like synthetic stream of the tests it raises 2 alarms i
 raises none (none either with the stream's object biases given).
 
 What the test reaches on the real chain (``pipelines/bench_online.py``, its docstring has the commands), with the
-shipped discriminator and point model and the matcher's track continuation (in brackets: the pairs before the
-continuation threshold; then, without object biases, the test before them):
+shipped discriminator and point model, the matcher's track continuation and its minimum box score (in brackets:
+the pairs before the minimum box score; before the continuation threshold; then, without object biases, the test
+before them):
 
-* 10 stable street minutes (seed 2101): no false alarm in 577.5 s tested (none; none), none against a nominal
-  either; jumps planted into those pairs are found within 10 s in 34 (35; 25) of 106 trials at 0.5°, 106 (105;
-  106) at 1°, 106 at 2°; the test could flag a 0.46° rotation about camera x or y there (median over blocks; x
-  0.39°, y 0.46°, roll 1.18°), and a jump that size is found in a third of the trials;
-* eight stable parking-lot minutes (seeds 0–7, 4.6 min tested): 1 false alarm (1; 1, on the same seed); jumps
-  planted 35 s into them (radar yaw and pitch, 16 trials) are found within 10 s in 2 (2; 1) at 0.5°, 8 (7; 6) at
-  1°, 14 (14; 12) at 2°, 16 (16; 14) at 3°, and no trial alarmed before its jump (0; 2); the test could flag
-  0.6–1.4° about camera x or y there (median over blocks, per seed);
-* parking-lot decalibration seeds 3004–3008 (a 0.5° jump at 35 s in five directions): none found (none; none).
-  The test could flag 0.6–1.1° about camera x, 0.9–2.2° about y there.  A 0.5° jump is below what 10 s of these
+* 10 stable street minutes (seed 2101): no false alarm in 577.5 s tested (none; none; none), none against a
+  nominal either; jumps planted into those pairs are found within 10 s in 32 (34; 35; 25) of 106 trials at 0.5°,
+  106 (106; 105; 106) at 1°, 106 at 2°; the test could flag a 0.46° rotation about camera x or y there (median over
+  blocks; x 0.39°, y 0.46°, roll 1.17°), and a jump that size is found in a third of the trials;
+* eight stable parking-lot minutes (seeds 0–7, 4.6 min tested): 1 false alarm (1; 1; 1, on the same seed); jumps
+  planted 35 s into them (radar yaw and pitch, 16 trials) are found within 10 s in 2 (2; 2; 1) at 0.5°, 8 (8; 7;
+  6) at 1°, 14 (14; 14; 12) at 2°, 16 (16; 16; 14) at 3°, and no trial alarmed before its jump (0; 0; 2); the
+  test could flag 0.6–1.4° about camera x or y there (median over blocks, per seed);
+* parking-lot decalibration seeds 3004–3008 (a 0.5° jump at 35 s in five directions): none found (none; none;
+  none).  The test could flag 0.6–1.1° about camera x, 0.9–2.3° about y there.  A 0.5° jump is below what 10 s of these
   pairs hold: a 2.5 s block's rotation scatters by 0.3–1.7° about the truth (box centre ≠ scattering centre,
   radar elevation noise), and a parking-lot minute's two moving objects — a person and a car, whose offsets wander
   as the car turns and the person walks — make that scatter theirs.  Per-track debiasing (``track_debias``) and
