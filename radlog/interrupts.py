@@ -6,6 +6,12 @@ import takes a second), a ``__del__`` — the exception is printed as "Exception
 the command runs on as if nothing had happened.  :func:`handling` installs handlers that also *record* the
 signal; :func:`check` raises a recorded signal again, in the main thread, at a point where it cannot be dropped
 (the CLI wrapper after the command, and the calibrate chain's per-message loop).
+
+A signal that lands while a module is being imported is not raised there at all: torch's import runs Python code
+from C++ (pybind11), and an exception raised into it cannot unwind through the C++ frames — the process aborts
+("terminate called after throwing an instance of 'pybind11::error_already_set'", exit -6) with its temporary
+outputs left behind.  The handler then only records the signal and looks again every :data:`REDELIVER_S` (a
+``SIGALRM`` timer), raising it at the first moment no import is running.
 """
 
 from __future__ import annotations
@@ -25,12 +31,43 @@ class Terminated(KeyboardInterrupt):
 _pending: type[KeyboardInterrupt] | None = None
 """The interrupt a signal asked for and that has not been handled yet (None: none)."""
 
+#: How often (s) a signal that landed inside an import looks again whether the import has finished.
+REDELIVER_S = 0.05
+
+_redelivering = False
+"""Whether :func:`handling` installed the ``SIGALRM`` handler that looks again (else a signal inside an import is
+only recorded, for :func:`check`)."""
+
+
+def _importing(frame: FrameType | None) -> bool:
+    """Whether ``frame`` runs inside an import (a frame of the import system is on its stack)."""
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _raise_unless_importing(frame: FrameType | None) -> None:
+    """Raise the pending interrupt, or, inside an import, look again in :data:`REDELIVER_S`."""
+    exc = _pending
+    if exc is None:
+        return
+    if _importing(frame):
+        if _redelivering:
+            signal.setitimer(signal.ITIMER_REAL, REDELIVER_S)
+        return
+    raise exc()
+
 
 def _on_signal(signum: int, frame: FrameType | None) -> None:
     global _pending
-    exc = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
-    _pending = exc
-    raise exc()
+    _pending = Terminated if signum == signal.SIGTERM else KeyboardInterrupt
+    _raise_unless_importing(frame)
+
+
+def _on_redeliver(signum: int, frame: FrameType | None) -> None:
+    _raise_unless_importing(frame)
 
 
 def check() -> None:
@@ -49,22 +86,33 @@ def clear() -> None:
 @contextmanager
 def handling() -> Iterator[None]:
     """SIGINT and SIGTERM raise ``KeyboardInterrupt`` / :class:`Terminated` and are recorded for :func:`check`
-    while the block runs (main thread only; handlers someone else installed are left alone)."""
+    while the block runs, outside imports (module docstring; main thread only; handlers someone else installed
+    are left alone)."""
+    global _redelivering
     old: dict[signal.Signals, Any] = {}
     if threading.current_thread() is threading.main_thread():
-        defaults: tuple[tuple[signal.Signals, Any], ...] = (
-            (signal.SIGINT, signal.default_int_handler),
-            (signal.SIGTERM, signal.SIG_DFL),
-        )
-        for signum, default in defaults:
+        defaults: list[tuple[signal.Signals, Any, Any]] = [
+            (signal.SIGINT, signal.default_int_handler, _on_signal),
+            (signal.SIGTERM, signal.SIG_DFL, _on_signal),
+        ]
+        if hasattr(signal, "SIGALRM"):
+            defaults.append((signal.SIGALRM, signal.SIG_DFL, _on_redeliver))
+        for signum, default, handler in defaults:
             try:
                 if signal.getsignal(signum) is default:
-                    old[signum] = signal.signal(signum, _on_signal)
+                    old[signum] = signal.signal(signum, handler)
             except ValueError:  # not the main interpreter
                 pass
+    alarm = getattr(signal, "SIGALRM", None)
+    mine = alarm is not None and alarm in old
+    if mine:
+        _redelivering = True
     try:
         yield
     finally:
+        if mine:
+            _redelivering = False
+            signal.setitimer(signal.ITIMER_REAL, 0.0)
         for signum, handler in old.items():
             try:
                 signal.signal(signum, handler)
