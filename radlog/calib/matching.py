@@ -304,6 +304,12 @@ class BoxTracks(NamedTuple):
     age: IntArray
     """``[M]`` images the track has been seen in (1 when new)."""
 
+    @classmethod
+    def untracked(cls, m: int) -> BoxTracks:
+        """``m`` boxes before any tracking: track id -1, no motion, age 0."""
+        zeros = np.zeros(m)
+        return cls(np.full(m, -1, dtype=np.int64), zeros, zeros, zeros, np.zeros(m, dtype=np.int64))
+
 
 class BoxTracker:
     """Greedy-IoU tracks of image boxes, with smoothed box-scale and centre rates."""

@@ -70,11 +70,10 @@ class PointModelTrainConfig:
 
 def samples_from_log(det_log: str | Path, labels_path: str | Path) -> tuple[RadarSamples, CameraSamples]:
     """Radar and camera samples of one detection log, associated with its labels (training only)."""
-    from radlog.calib.matching import BoxTracks
     from radlog.geometry.projection import camera_model, project_camera_points
     from radlog.logio.reader import open_log
     from radlog.logio.topics import Topic
-    from radlog.stages.match import GroundTruth, ImageFrame, decode_image_detections, decode_radar_detections
+    from radlog.stages.match import GroundTruth, decode_image_detections, decode_radar_detections
     from radlog.vision.intrinsics import from_foxglove_calibration
 
     truth = GroundTruth(labels_path)
@@ -109,11 +108,8 @@ def samples_from_log(det_log: str | Path, labels_path: str | Path) -> tuple[Rada
                 continue
             if cam is None:
                 continue
-            d = decode_image_detections(m.decode(), m.log_time_ns)
-            zeros_i, zeros_f = np.zeros(d.boxes_px.shape[0], np.int64), np.zeros(d.boxes_px.shape[0])
-            empty = BoxTracks(zeros_i, zeros_f, zeros_f, zeros_f, zeros_i)  # no tracks needed for association
-            image = ImageFrame(*d, empty)
-            objs = {int(o["object_id"]): o for o in truth.camera.get(d.t_ns, [])}
+            image = decode_image_detections(m.decode(), m.log_time_ns)  # no tracks needed for association
+            objs = {int(o["object_id"]): o for o in truth.camera.get(image.t_ns, [])}
             for j, oid in enumerate(truth.camera_ids(image)):
                 o = objs.get(int(oid))
                 if o is None or o.get("truncated", False) or str(o["class"]) not in DETECTOR_CLASS:
@@ -122,7 +118,7 @@ def samples_from_log(det_log: str | Path, labels_path: str | Path) -> tuple[Rada
                 if centre_cam[0, 2] <= 0.5:
                     continue
                 c_cls.append(DETECTOR_CLASS[str(o["class"])])
-                c_box.append(d.boxes_px[j])
+                c_box.append(image.boxes_px[j])
                 c_uv.append(project_camera_points(centre_cam, cam)[0])
                 c_key.append(f"{det_log}:{int(oid)}")
     radar = RadarSamples(

@@ -175,22 +175,8 @@ def decode_radar_detections(msg: Any, log_time_ns: int) -> RadarFrame:
     )
 
 
-class DecodedImageDetections(NamedTuple):
-    """The fields of a radlog.ImageDetections the matcher uses."""
-
-    t_ns: int
-    boxes_px: FloatArray
-    """``[M, 4]``: x_min, y_min, x_max, y_max."""
-    class_name: tuple[str, ...]
-    score: FloatArray
-    """``[M]``."""
-    embedding: FloatArray
-    """``[M, Di]``."""
-    embedding_name: str
-
-
-def decode_image_detections(msg: Any, log_time_ns: int) -> DecodedImageDetections:
-    """A radlog.ImageDetections's boxes, classes, scores and embeddings."""
+def decode_image_detections(msg: Any, log_time_ns: int) -> ImageFrame:
+    """An :class:`ImageFrame` (without tracks: :meth:`BoxTracks.untracked`) from a radlog.ImageDetections."""
     from radlog.logio.timeconv import timestamp_to_ns
 
     dets = list(msg.detections)
@@ -203,7 +189,7 @@ def decode_image_detections(msg: Any, log_time_ns: int) -> DecodedImageDetection
     t_ns = timestamp_to_ns(msg.timestamp) if msg.HasField("timestamp") else log_time_ns
     classes = tuple(d.class_name or "unknown" for d in dets)
     scores = np.array([d.score for d in dets], dtype=np.float64)
-    return DecodedImageDetections(t_ns, boxes, classes, scores, emb, msg.embedding_name)
+    return ImageFrame(t_ns, boxes, classes, scores, emb, msg.embedding_name, BoxTracks.untracked(m))
 
 
 #: Called by the engine for every paired frame: (radar frame, image, features [N, M, F], pixel shift [M, 2]).
@@ -305,10 +291,10 @@ class MatchEngine:
             self._pending.append(frame._replace(track_id=ids))
             self.radar_frames += 1
             return self._drain(final=False)
-        d = decode_image_detections(message.decode(), message.log_time_ns)
-        tracks = self.box_tracker.update(d.boxes_px, d.t_ns * 1e-9)
-        self._images.append(ImageFrame(*d, tracks))
-        self._last_image_ns = d.t_ns
+        image = decode_image_detections(message.decode(), message.log_time_ns)
+        image = image._replace(tracks=self.box_tracker.update(image.boxes_px, image.t_ns * 1e-9))
+        self._images.append(image)
+        self._last_image_ns = image.t_ns
         while len(self._images) > 8:
             self._images.popleft()
         return self._drain(final=False)
