@@ -11,7 +11,8 @@ A signal that lands while a module is being imported is not raised there at all:
 from C++ (pybind11), and an exception raised into it cannot unwind through the C++ frames — the process aborts
 ("terminate called after throwing an instance of 'pybind11::error_already_set'", exit -6) with its temporary
 outputs left behind.  The handler then only records the signal and looks again every :data:`REDELIVER_S` (a
-``SIGALRM`` timer), raising it at the first moment no import is running.
+timer thread sends the main thread a ``SIGALRM`` of its own, which also wakes a blocking call there), raising it at
+the first moment no import is running.
 """
 
 from __future__ import annotations
@@ -38,6 +39,22 @@ _redelivering = False
 """Whether :func:`handling` installed the ``SIGALRM`` handler that looks again (else a signal inside an import is
 only recorded, for :func:`check`)."""
 
+_timers: list[threading.Timer] = []
+"""The look-agains started (a second signal inside an import starts another)."""
+
+
+def _look_again_later() -> None:
+    """In :data:`REDELIVER_S`, send the main thread a ``SIGALRM`` (thread-directed: a process-wide timer's signal
+    may go to another thread, and then a sleep or a lock wait in the main thread would not wake)."""
+    main = threading.main_thread().ident
+    if main is None:
+        return
+    timer = threading.Timer(REDELIVER_S, signal.pthread_kill, (main, signal.SIGALRM))
+    timer.daemon = True
+    _timers[:] = [t for t in _timers if t.is_alive()]
+    _timers.append(timer)
+    timer.start()
+
 
 def _importing(frame: FrameType | None) -> bool:
     """Whether ``frame`` runs inside an import (a frame of the import system is on its stack)."""
@@ -55,7 +72,7 @@ def _raise_unless_importing(frame: FrameType | None) -> None:
         return
     if _importing(frame):
         if _redelivering:
-            signal.setitimer(signal.ITIMER_REAL, REDELIVER_S)
+            _look_again_later()
         return
     raise exc()
 
@@ -67,7 +84,8 @@ def _on_signal(signum: int, frame: FrameType | None) -> None:
 
 
 def _on_redeliver(signum: int, frame: FrameType | None) -> None:
-    _raise_unless_importing(frame)
+    if _redelivering:  # not once handling() is leaving (a look-again that was already on its way)
+        _raise_unless_importing(frame)
 
 
 def check() -> None:
@@ -95,7 +113,7 @@ def handling() -> Iterator[None]:
             (signal.SIGINT, signal.default_int_handler, _on_signal),
             (signal.SIGTERM, signal.SIG_DFL, _on_signal),
         ]
-        if hasattr(signal, "SIGALRM"):
+        if hasattr(signal, "SIGALRM") and hasattr(signal, "pthread_kill"):
             defaults.append((signal.SIGALRM, signal.SIG_DFL, _on_redeliver))
         for signum, default, handler in defaults:
             try:
@@ -112,7 +130,11 @@ def handling() -> Iterator[None]:
     finally:
         if mine:
             _redelivering = False
-            signal.setitimer(signal.ITIMER_REAL, 0.0)
+            for timer in _timers:
+                timer.cancel()
+                timer.join()
+            _timers.clear()
+            signal.signal(signal.SIGALRM, signal.SIG_IGN)  # discards a look-again still on its way
         for signum, handler in old.items():
             try:
                 signal.signal(signum, handler)
