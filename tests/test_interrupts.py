@@ -110,8 +110,7 @@ def test_a_signal_during_an_import_is_raised_once_the_import_is_done(
         with pytest.raises(KeyboardInterrupt):
             importlib.import_module(name)
             imported.append(time.monotonic())
-            while time.monotonic() < imported[0] + 5.0:  # the interrupt ends this (short sleeps: the kernel may
-                time.sleep(0.01)  # hand the timer's signal to another thread, which wakes no sleep of this one)
+            time.sleep(5.0)  # the interrupt ends this: the look-again is sent to this thread, and wakes its sleep
         raised = time.monotonic()
         interrupts.clear()
     assert len(imported) == 1 and sys.modules[name].DONE
