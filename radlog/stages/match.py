@@ -268,6 +268,10 @@ class MatchEngine:
         """The /calib/pairs messages written (for the pairs table)."""
         self.correspondences_out = 0
         """Of ``pairs_out``, the pairs that are correspondences (no ``cut_by``)."""
+        self.boxes_matched_against = 0
+        """Boxes of the images paired with radar frames that had detections (a box once per such frame)."""
+        self.weak_boxes = 0
+        """Of those, the boxes below ``min_box_score``: tracked, not matched."""
         self.emitted: list[EmittedPairs] = []
         """Per frame with pairs: what was written — for scoring."""
         self.keep_emitted = False
@@ -456,6 +460,8 @@ class MatchEngine:
         mc = self.config.match
         prob = self.model.probability(feats)
         weak = image.score < mc.min_box_score
+        self.boxes_matched_against += m
+        self.weak_boxes += int(np.count_nonzero(weak))
         if weak.any():  # tracked, not matched
             prob = np.where(weak[None, :], 0.0, prob)
         bearing = box_bearing_rad(image.boxes_px, fx, cx)
@@ -817,6 +823,11 @@ def format_summary(run: MatchRun, labels_note: str | None = None) -> str:
         f"{e.pairs_out} pairs in {len(e.messages)} frames, {e.correspondences_out} of them correspondences "
         f"({e.pairs_out - e.correspondences_out} matches cut by the image border, a nearer box or the range limit)"
     ]
+    if e.weak_boxes:
+        lines.append(
+            f"match: {e.weak_boxes} of {e.boxes_matched_against} boxes scored below the minimum box score "
+            f"{e.config.match.min_box_score:g} (radlog match --min-box-score): tracked, not matched"
+        )
     if run.score is not None:
         s = run.score
         lines.append(

@@ -411,6 +411,8 @@ def test_weak_boxes_are_tracked_but_not_matched(weights: Path, tmp_path: Path) -
     """Boxes whose detector score is below ``min_box_score`` get no match (the synthetic boxes score 0.9)."""
     from dataclasses import replace
 
+    from radlog.stages.match import format_summary
+
     log = write_synthetic_log(tmp_path / "det.mcap", seed=3)
     base = MatchStageConfig(weights=str(weights))
     runs = {}
@@ -421,5 +423,10 @@ def test_weak_boxes_are_tracked_but_not_matched(weights: Path, tmp_path: Path) -
     assert runs[0.0].score.pairs > 50 and runs[0.85].engine.pairs_out == runs[0.0].engine.pairs_out
     assert runs[0.95].score.pairs == 0
     assert runs[0.95].engine.paired_frames == runs[0.0].engine.paired_frames  # the frames are still paired
+    # the summary says how many boxes were left out (a box counted once per radar frame it was matched against)
+    weak = runs[0.95].engine
+    assert weak.weak_boxes == weak.boxes_matched_against > 0 and runs[0.0].engine.weak_boxes == 0
+    assert "below the minimum box score 0.95" in format_summary(runs[0.95])
+    assert "minimum box score" not in format_summary(runs[0.0])
     with pytest.raises(ConfigError, match="min box score"):
         replace(base.match, min_box_score=1.5).validate()
