@@ -104,6 +104,16 @@ OcclusionOverlapOpt = Annotated[
 ]
 """``--occlusion-overlap``: :attr:`radlog.calib.matching.MatchConfig.occlusion_max_overlap` (match, calibrate)."""
 
+MinBoxScoreOpt = Annotated[
+    float,
+    typer.Option(
+        "--min-box-score",
+        help="Boxes the camera detector scored below this are tracked, not matched (suits the built-in detector; "
+        "0: every box).",
+    ),
+]
+"""``--min-box-score``: :attr:`radlog.calib.matching.MatchConfig.min_box_score` (match, calibrate)."""
+
 CutPairsOpt = Annotated[
     bool,
     typer.Option(
@@ -122,6 +132,7 @@ __all__ = [
     "DropOpt",
     "InputArg",
     "KeepOpt",
+    "MinBoxScoreOpt",
     "OcclusionOverlapOpt",
     "OutputOpt",
     "PointModelOpt",

@@ -26,6 +26,7 @@ from radlog.commands._options import (
     CutPairsOpt,
     DiscriminatorWeightsOpt,
     FrameStrideOpt,
+    MinBoxScoreOpt,
     OcclusionOverlapOpt,
     PointModelOpt,
     QuietOpt,
@@ -114,6 +115,7 @@ def calibrate(
         float, typer.Option("--time-offset", help="Prior camera-clock minus radar-clock offset (s).")
     ] = 0.0,
     occlusion_overlap: OcclusionOverlapOpt = 0.3,
+    min_box_score: MinBoxScoreOpt = 0.4,
     cut_pairs: CutPairsOpt = True,
     labels: Annotated[
         Optional[str],  # noqa: UP045
@@ -186,7 +188,9 @@ def calibrate(
                 **({} if radar_detector is None else {"radar_detector": radar_detector}),
             ),
             match=MatchStageConfig(
-                match=MatchConfig(occlusion_max_overlap=occlusion_overlap, cut_pairs=cut_pairs),
+                match=MatchConfig(
+                    occlusion_max_overlap=occlusion_overlap, cut_pairs=cut_pairs, min_box_score=min_box_score
+                ),
                 weights=weights,
                 point_model=point_model,
                 time_offset_s=time_offset,

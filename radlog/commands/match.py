@@ -14,6 +14,7 @@ from radlog.commands._options import (
     DropOpt,
     InputArg,
     KeepOpt,
+    MinBoxScoreOpt,
     OcclusionOverlapOpt,
     OutputOpt,
     PointModelOpt,
@@ -48,10 +49,7 @@ def match(
             help="Smaller probability at which an established camera track keeps its radar object (0: off).",
         ),
     ] = 0.2,
-    min_box_score: Annotated[
-        float,
-        typer.Option("--min-box-score", help="Boxes the camera detector scored below this are tracked, not matched."),
-    ] = 0.4,
+    min_box_score: MinBoxScoreOpt = 0.4,
     window: Annotated[int, typer.Option("--window", help="Vote window (radar frames).")] = 15,
     min_votes: Annotated[int, typer.Option("--min-votes", help="Votes a track pair needs in the window.")] = 5,
     lookahead: Annotated[

@@ -826,7 +826,7 @@ def format_summary(run: MatchRun, labels_note: str | None = None) -> str:
     if e.weak_boxes:
         lines.append(
             f"match: {e.weak_boxes} of {e.boxes_matched_against} boxes scored below the minimum box score "
-            f"{e.config.match.min_box_score:g} (radlog match --min-box-score): tracked, not matched"
+            f"{e.config.match.min_box_score:g} (--min-box-score): tracked, not matched"
         )
     if run.score is not None:
         s = run.score

@@ -151,6 +151,10 @@ def test_calibrate_bad_inputs(tmp_path: Path) -> None:
         app, ["calibrate", str(tmp_path / "empty"), "--json", str(tmp_path / "x.json"), "--occlusion-overlap", "2"]
     )
     assert res.exit_code == 2 and "occlusion overlap must be in [0, 1]" in res.stderr
+    res = CliRunner().invoke(
+        app, ["calibrate", str(tmp_path / "empty"), "--json", str(tmp_path / "x.json"), "--min-box-score", "2"]
+    )
+    assert res.exit_code == 2 and "min box score must be in [0, 1]" in res.stderr
     assert not (tmp_path / "x.json").exists()
     assert _camera_children() == []  # the CLI starts its camera process first, and ends it on bad input too
 
