@@ -12,7 +12,8 @@ at the end of the log.  :func:`run_stage` does the rest:
 * a required topic without a message raises :class:`~radlog.errors.MissingTopicError` (before the
   pass for a seekable file with a summary; at the end for a stream), and no output is left behind;
 * progress goes to stderr; the output is atomic and carries the provenance chain;
-* a :class:`PrefetchingProcessor` splits its work over two threads (``prefetch=N``).
+* a :class:`PrefetchingProcessor` splits its work over two threads (``prefetch=N``); a
+  :class:`BatchPrefetchingProcessor` gets its prefetches in batches (same results).
 
 Example::
 
@@ -28,7 +29,7 @@ Example::
 
 from __future__ import annotations
 
-from collections.abc import Callable, Generator, Iterable, Iterator
+from collections.abc import Callable, Generator, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple, Protocol, TypeVar, cast
 
@@ -75,6 +76,22 @@ class PrefetchingProcessor(StageProcessor, Protocol):
     def on_prefetched(self, message: LogMessage, prefetched: Any) -> Iterable[OutMessage]:
         """The second half: the messages to write for ``message``, given its :meth:`prefetch` result."""
         ...
+
+
+class BatchPrefetchingProcessor(PrefetchingProcessor, Protocol):
+    """A :class:`PrefetchingProcessor` that prefetches several messages in one call (a network on a batch).
+
+    ``prefetch_batch(ms)[i]`` must equal ``prefetch(ms[i])`` for every grouping of the messages, so that the
+    runners may batch as suits them (:func:`run_stage`: up to :data:`PREFETCH_BATCH` consumed messages).
+    """
+
+    def prefetch_batch(self, messages: Sequence[LogMessage]) -> list[Any]:
+        """:meth:`prefetch` of each message, in order."""
+        ...
+
+
+#: Consumed messages that :func:`run_stage` hands a :class:`BatchPrefetchingProcessor` at once.
+PREFETCH_BATCH = 16
 
 
 @dataclass
@@ -207,7 +224,13 @@ def run_stage(
                 if not callable(getattr(processor, "prefetch", None)):
                     raise TypeError(f"stage {spec.name}: prefetch needs a PrefetchingProcessor")
                 pre = cast("PrefetchingProcessor", processor)
-                items = run_ahead(_prefetched(messages, pre.prefetch, consumes), prefetch, "radlog-prefetch")
+                batch_fn = getattr(processor, "prefetch_batch", None)
+                ahead = (
+                    _prefetched_in_batches(messages, batch_fn, consumes, PREFETCH_BATCH)
+                    if callable(batch_fn)
+                    else _prefetched(messages, pre.prefetch, consumes)
+                )
+                items = run_ahead(ahead, prefetch, "radlog-prefetch")
                 handle = pre.on_prefetched
             else:
                 items = ((m, None) for m in messages)
@@ -236,6 +259,38 @@ def _prefetched(
     try:
         for m in messages:
             yield m, (fn(m) if m.topic in topics else None)
+    finally:
+        close = getattr(messages, "close", None)
+        if close is not None:
+            close()  # an upstream read-ahead thread stops too
+
+
+def _prefetched_in_batches(
+    messages: Iterator[LogMessage],
+    fn: Callable[[Sequence[LogMessage]], list[Any]],
+    topics: frozenset[str],
+    size: int,
+) -> Iterator[tuple[LogMessage, Any]]:
+    """:func:`_prefetched` with ``fn`` (a ``prefetch_batch``) called on up to ``size`` consumed messages at once;
+    the messages between them wait with them, so the order is kept."""
+
+    def flush(pending: list[LogMessage]) -> Iterator[tuple[LogMessage, Any]]:
+        results = iter(fn([m for m in pending if m.topic in topics]))
+        for m in pending:
+            yield m, (next(results) if m.topic in topics else None)
+
+    try:
+        pending: list[LogMessage] = []
+        consumed = 0
+        for m in messages:
+            pending.append(m)
+            if m.topic in topics:
+                consumed += 1
+                if consumed == size:
+                    yield from flush(pending)
+                    pending, consumed = [], 0
+        if pending:
+            yield from flush(pending)
     finally:
         close = getattr(messages, "close", None)
         if close is not None:
@@ -295,6 +350,8 @@ def run_ahead(messages: Iterator[_T], depth: int, name: str = "radlog-read-ahead
 
 
 __all__ = [
+    "PREFETCH_BATCH",
+    "BatchPrefetchingProcessor",
     "FunctionProcessor",
     "OutMessage",
     "PrefetchingProcessor",

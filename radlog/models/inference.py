@@ -1,9 +1,20 @@
-"""CPU inference form of radlog's CNNs: batch norms folded into the convolutions, channels-last layout.
+"""CPU inference form of radlog's CNNs: batch norms folded into the convolutions, channels-last layout, and
+every convolution on oneDNN.
 
-Both change the arithmetic only at float rounding level (tests compare the outputs with the training form),
-and on this project's 2-core CPU they take 25-45 % off a forward pass of the camera detector, the radar
+The first two change the arithmetic only at float rounding level (tests compare the outputs with the training
+form), and on this project's 2-core CPU they take 25-45 % off a forward pass of the camera detector, the radar
 detector and the crop embedding (oneDNN's direct convolutions run on NHWC without reordering), and 10-25 % off
 the 3D-CNN radar features.
+
+The third makes an item's output independent of the batch it is in.  ``torch.nn.functional.conv2d`` picks a
+kernel by shape: a batch of one (and, on one thread, a 1x1 convolution of a batch under 16) goes to torch's own
+convolution, larger batches to oneDNN, and the two differ in the last bits.  A stage that batches its frames
+(the detectors run on batches of frames) would then give a frame other numbers than the same stage fed one frame
+at a time, and ``radlog calibrate`` would no longer equal the piped stages exactly.  :class:`OneDnnConv` calls
+oneDNN for every batch size: a frame's output is bit-identical alone or in any batch (tests check it), and a
+batch of eight runs the radar detector in ~0.6x and the camera detector in ~0.75x the time per frame of one
+frame at a time.  Where torch has no oneDNN (``torch.backends.mkldnn.is_available()`` is false), the
+convolutions are left as they are.
 """
 
 from __future__ import annotations
@@ -47,9 +58,59 @@ def fuse_batchnorm(model: nn.Module) -> nn.Module:
     return model
 
 
+def _onednn_conv_class() -> type[nn.Module]:
+    import torch
+    from torch import nn
+
+    class OneDnnConv(nn.Module):
+        """A ``Conv2d`` / ``Conv3d`` (zero padding given as numbers) that always runs on oneDNN
+        (``torch.mkldnn_convolution``), whatever the batch size; the same weights, bias and geometry."""
+
+        def __init__(self, conv: nn.Conv2d | nn.Conv3d) -> None:
+            super().__init__()
+            self.weight = conv.weight
+            self.bias = conv.bias
+            self.stride = tuple(conv.stride)
+            self.padding = tuple(int(p) for p in conv.padding)
+            self.dilation = tuple(conv.dilation)
+            self.groups = int(conv.groups)
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            return torch.mkldnn_convolution(
+                x, self.weight, self.bias, self.padding, self.stride, self.dilation, self.groups
+            )
+
+        def extra_repr(self) -> str:
+            return f"stride={self.stride}, padding={self.padding}, weight={list(self.weight.shape)}"
+
+    return OneDnnConv
+
+
+def onednn_convolutions(model: nn.Module) -> nn.Module:
+    """``model`` with every ``Conv2d`` / ``Conv3d`` of zero padding replaced by an ``OneDnnConv`` (see the module
+    docstring: outputs independent of the batch); unchanged where torch has no oneDNN.  Modifies and returns
+    ``model``."""
+    import torch
+    from torch import nn
+
+    if not torch.backends.mkldnn.is_available():  # type: ignore[no-untyped-call]
+        return model
+    cls = _onednn_conv_class()
+    for module in list(model.modules()):
+        for name, child in list(module.named_children()):
+            if (
+                isinstance(child, (nn.Conv2d, nn.Conv3d))
+                and child.padding_mode == "zeros"
+                and not isinstance(child.padding, str)
+            ):
+                setattr(module, name, cls(child))
+    return model
+
+
 def for_cpu_inference(model: nn.Module) -> nn.Module:
-    """``model`` (eval mode) with its batch norms fused and its weights channels-last (2D and 3D convolutions);
-    feed a 2D network :func:`channels_last` inputs.  Modifies and returns ``model``.
+    """``model`` (eval mode) with its batch norms fused, its weights channels-last (2D and 3D convolutions) and its
+    convolutions on oneDNN (:func:`onednn_convolutions`); feed a 2D network :func:`channels_last` inputs.
+    Modifies and returns ``model``.
 
     Raises:
         ValueError: ``model`` is in training mode.
@@ -62,7 +123,7 @@ def for_cpu_inference(model: nn.Module) -> nn.Module:
             param.data = param.data.contiguous(memory_format=torch.channels_last)
         elif param.dim() == 5:
             param.data = param.data.contiguous(memory_format=torch.channels_last_3d)
-    return fused
+    return onednn_convolutions(fused)
 
 
 def channels_last(x: torch.Tensor) -> torch.Tensor:
@@ -87,4 +148,4 @@ def nhwc_images_tensor(images: npt.NDArray[np.uint8]) -> torch.Tensor:
     return torch.from_numpy(a).permute(0, 3, 1, 2).float().div_(255.0)
 
 
-__all__ = ["channels_last", "for_cpu_inference", "fuse_batchnorm", "nhwc_images_tensor"]
+__all__ = ["channels_last", "for_cpu_inference", "fuse_batchnorm", "nhwc_images_tensor", "onednn_convolutions"]

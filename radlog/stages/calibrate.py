@@ -18,7 +18,7 @@ from __future__ import annotations
 import heapq
 import sys
 import time
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -400,6 +400,14 @@ class _DetectWithCameraProcess:
             return None
         return self.detect.prefetch(message)
 
+    def prefetch_batch(self, messages: Sequence[Any]) -> list[Any]:
+        """The detect stage's batched prefetch of the messages that are not images (None for images)."""
+        take = [i for i, m in enumerate(messages) if m.topic != Topic.CAMERA_IMAGE]
+        out: list[Any] = [None] * len(messages)
+        for i, r in zip(take, self.detect.prefetch_batch([messages[i] for i in take]), strict=True):
+            out[i] = r
+        return out
+
     def on_prefetched(self, message: Any, prefetched: Any) -> Iterable[OutMessage]:
         if message.topic == Topic.CAMERA_IMAGE:
             return self.on_message(message)
@@ -542,8 +550,8 @@ def _run_chain_pipelined(
 
         def prefetched() -> Iterator[list[tuple[MemMessage, Any]]]:
             try:
-                for batch in batches:
-                    yield [(m, prefetch(m) if m.topic in consumes else None) for m in batch]
+                for batch in batches:  # e.g. the RAD stage's cubes of one batch: their detector runs once
+                    yield list(zip(batch, _prefetch_all(first, batch), strict=True))
             finally:
                 batches.close()  # closed by the thread that runs this generator: the front thread stops too
 
@@ -558,17 +566,46 @@ def _run_chain_pipelined(
         _push_from(level + 1, _mem(st.processor.finish()), tail, keep)
 
 
+def _prefetch_all(stage: ChainStage, msgs: list[MemMessage]) -> list[Any]:
+    """The stage's prefetch of each of ``msgs`` (None for those it does not consume), in one
+    ``prefetch_batch`` call where it has one (:class:`~radlog.logio.stage.BatchPrefetchingProcessor`)."""
+    take = [i for i, m in enumerate(msgs) if m.topic in stage.consumes]
+    out: list[Any] = [None] * len(msgs)
+    if not take:
+        return out
+    batch_fn = getattr(stage.processor, "prefetch_batch", None)
+    if callable(batch_fn):
+        results = batch_fn([msgs[i] for i in take])
+    else:
+        results = [stage.processor.prefetch(msgs[i]) for i in take]
+    for i, r in zip(take, results, strict=True):
+        out[i] = r
+    return out
+
+
 def _push_from(level: int, msgs: Iterable[MemMessage], stages: list[ChainStage], sink: Any | None) -> None:
-    """Push ``msgs`` into ``stages[level:]``; what leaves the last stage goes to ``sink(message)``."""
-    for m in msgs:
-        if level == len(stages):
-            if sink is not None:
+    """Push ``msgs`` into ``stages[level:]``; what leaves the last stage goes to ``sink(message)``.
+
+    A stage that prefetches in batches (the detect stage) gets the prefetch of all of ``msgs`` it consumes in
+    one call first (e.g. the RAD stage's batch of cubes), then each message as usual: the same results as
+    message by message (:class:`~radlog.logio.stage.BatchPrefetchingProcessor`).
+    """
+    msgs = list(msgs)
+    if level == len(stages):
+        if sink is not None:
+            for m in msgs:
                 sink(m)
-            continue
-        st = stages[level]
+        return
+    st = stages[level]
+    batched = callable(getattr(st.processor, "prefetch_batch", None)) and (
+        sum(m.topic in st.consumes for m in msgs) > 1
+    )
+    pre = _prefetch_all(st, msgs) if batched else None
+    for i, m in enumerate(msgs):
         _push_from(level + 1, [m], stages, sink)
         if m.topic in st.consumes:
-            _push_from(level + 1, _mem(st.processor.on_message(m)), stages, sink)
+            outs = st.processor.on_prefetched(m, pre[i]) if pre is not None else st.processor.on_message(m)
+            _push_from(level + 1, _mem(outs), stages, sink)
 
 
 def _mem(outs: Iterable[OutMessage]) -> list[MemMessage]:

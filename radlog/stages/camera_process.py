@@ -27,6 +27,8 @@ from radlog.stages.detect import DetectStageConfig
 from radlog.stages.ingest import IngestConfig
 
 _HEAD = struct.Struct("<I")
+#: Images the camera detector runs on at once (radlog.vision.detectors.BuiltinDetector.detect_many).
+IMAGE_BATCH = 8
 
 
 class Record(NamedTuple):
@@ -123,8 +125,24 @@ def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: An
         slots = camera_slots(ingest)
 
         def prefetched() -> Iterator[tuple[int, int, int, MemMessage, Any]]:
-            for t_ns, order, k, m in camera_messages(ingest, camera, intrinsics, slots):
-                yield t_ns, order, k, m, (stage.prefetch(cast(Any, m)) if m.topic == Topic.CAMERA_IMAGE else None)
+            pending: list[tuple[int, int, int, MemMessage]] = []
+
+            def flush() -> Iterator[tuple[int, int, int, MemMessage, Any]]:
+                # the camera detector on IMAGE_BATCH images at once (each image's result is the same as alone)
+                results = iter(stage.prefetch_batch([cast(Any, p[3]) for p in pending if p[3].topic == image]))
+                for t_ns, order, k, m in pending:
+                    yield t_ns, order, k, m, (next(results) if m.topic == image else None)
+                pending.clear()
+
+            image = Topic.CAMERA_IMAGE
+            images = 0
+            for item in camera_messages(ingest, camera, intrinsics, slots):
+                pending.append(item)
+                images += item[3].topic == image
+                if images == IMAGE_BATCH:
+                    yield from flush()
+                    images = 0
+            yield from flush()
 
         for t_ns, order, k, m, pre in run_ahead(
             prefetched(), 2, "radlog-camera-prefetch"

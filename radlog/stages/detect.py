@@ -22,7 +22,7 @@ default (heavy; the matcher needs only detections): ``--keep /radar/rad`` keeps 
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -394,8 +394,20 @@ class DetectStage:
 
             self._features = RadarFeatureExtractor.load(cfg.radar_features)
 
-    def _detect_cube(self, message: LogMessage) -> _CubeWork:
-        """First half of a /radar/rad message (prefetch thread): decode, power, the detector itself."""
+    def _detect_cubes(self, messages: Sequence[LogMessage]) -> list[_CubeWork]:
+        """First half of /radar/rad messages (prefetch thread): decode, power, the detector itself (the yolo
+        detector on all of them at once: a cube's boxes do not depend on the batch)."""
+        works = [self._prepare_cube(m) for m in messages]
+        batch = [i for i, w in enumerate(works) if w.yolo]
+        if batch:
+            found = self._yolo.predict([works[i].power for i in batch], [works[i].found for i in batch])
+            for i, boxes in zip(batch, found, strict=True):
+                works[i] = works[i]._replace(found=boxes)
+        return works
+
+    def _prepare_cube(self, message: LogMessage) -> _CubeWork:
+        """One cube decoded, with its power and pools; ``found`` is its CFAR objects, or (yolo) its pooled power
+        for the detector that :meth:`_detect_cubes` runs next."""
         from radlog.radar.cfar import MagnitudePower, as_power_array, cube_power, detect_cube
         from radlog.stages.rad import cube_header, decode_cube
 
@@ -428,7 +440,7 @@ class DetectStage:
                 raise LogFormatError(f"{self.source}: {Topic.RADAR_RAD} frame {msg.frame_index}: {err}") from err
             group = power.shape[2] // geo.doppler_groups
             pools[group] = doppler_pooled(power, group)  # shared with the features' crops when groups agree
-            found: Any = self._yolo.predict([power], [pools[group]])[0]
+            found: Any = pools[group]  # the detector's input, replaced by its boxes in _detect_cubes
         else:
             power = as_power_array(power)
             found = detect_cube(power, range_m, azimuth_sin, velocity_mps, self.config.cfar, elevation_rad=elevation)
@@ -526,11 +538,23 @@ class DetectStage:
         Decoding, the cube's power and the radar detector; the image's decoding and the camera detector.
         What follows (the 3D-CNN features, the crop embedding, the messages) is :meth:`on_prefetched`'s.
         """
-        if message.topic == Topic.RADAR_RAD:
-            return self._detect_cube(message) if self.config.radar_detector != "none" else None
-        if message.topic == Topic.CAMERA_IMAGE:
-            return self._detect_image(message) if self.config.camera_detector != "none" else None
-        return None
+        return self.prefetch_batch([message])[0]
+
+    def prefetch_batch(self, messages: Sequence[LogMessage]) -> list[Any]:
+        """:meth:`prefetch` of several messages, in order: the radar detector runs once on all their cubes and
+        the camera detector once on all their images.  Each message's result is the same as :meth:`prefetch`
+        gives it alone (the networks' outputs do not depend on the batch: :mod:`radlog.models.inference`), so
+        the runners may group the messages as they like."""
+        out: list[Any] = [None] * len(messages)
+        if self.config.radar_detector != "none":
+            cubes = [i for i, m in enumerate(messages) if m.topic == Topic.RADAR_RAD]
+            for i, work in zip(cubes, self._detect_cubes([messages[i] for i in cubes]), strict=True):
+                out[i] = work
+        if self.config.camera_detector != "none":
+            images = [i for i, m in enumerate(messages) if m.topic == Topic.CAMERA_IMAGE]
+            for i, image in zip(images, self._detect_images([messages[i] for i in images]), strict=True):
+                out[i] = image
+        return out
 
     def on_prefetched(self, message: LogMessage, prefetched: Any) -> Iterable[OutMessage]:
         """The messages to write for ``message``, given :meth:`prefetch`'s result for it."""
@@ -584,29 +608,41 @@ class DetectStage:
         outs.append(OutMessage(Topic.RADAR_DETECTIONS, det, message.log_time_ns))
         return outs
 
-    def _detect_image(self, message: LogMessage) -> _ImageWork:
-        """First half of a /camera/image message (prefetch thread): decode, the camera detector's boxes."""
+    def _detect_images(self, messages: Sequence[LogMessage]) -> list[_ImageWork]:
+        """First half of /camera/image messages (prefetch thread): decode, the camera detector's boxes (one
+        batched call of the builtin network for all the images)."""
         from radlog.logio.timeconv import timestamp_to_ns
+        from radlog.vision.detectors import detect_images
 
+        if not messages:
+            return []
         if self._matcher is None and self._image_detector is None:
             self._load_camera_models()  # builtin: on the first image (a log without images needs no weights)
-        msg = message.decode()
-        t_ns = timestamp_to_ns(msg.timestamp) if msg.HasField("timestamp") else message.log_time_ns
+        works: list[_ImageWork] = []
+        for message in messages:
+            msg = message.decode()
+            t_ns = timestamp_to_ns(msg.timestamp) if msg.HasField("timestamp") else message.log_time_ns
+            if self._matcher is not None:
+                idx = self._matcher.for_image(t_ns)
+                imp = self._imported
+                boxes = imp.boxes_px[idx]
+                classes, scores = [imp.class_name[i] for i in idx], imp.score[idx]
+                decoded = self._decode(msg, t_ns) if idx.size else None
+            else:
+                decoded = self._decode(msg, t_ns)
+                boxes, classes, scores = np.zeros((0, 4)), [], np.zeros(0)
+            works.append(_ImageWork(msg, t_ns, boxes, classes, scores, decoded))
         if self._matcher is not None:
-            idx = self._matcher.for_image(t_ns)
-            imp = self._imported
-            boxes = imp.boxes_px[idx]
-            classes, scores = [imp.class_name[i] for i in idx], imp.score[idx]
-            decoded = self._decode(msg, t_ns) if idx.size else None
-        else:
-            decoded = self._decode(msg, t_ns)
-            found = self._image_detector.detect(decoded.bgr)
-            s = decoded.scale  # detector px -> full image px (pixel centres at integers)
+            return works
+        found_all = detect_images(self._image_detector, [w.decoded.bgr for w in works])
+        for k, (work, found) in enumerate(zip(works, found_all, strict=True)):
+            s = work.decoded.scale  # detector px -> full image px (pixel centres at integers)
             boxes = np.array(
                 [[(v + 0.5) / s - 0.5 for v in (b.x_min, b.y_min, b.x_max, b.y_max)] for b in found], dtype=np.float64
             ).reshape(-1, 4)
             classes, scores = [b.class_name for b in found], np.array([b.score for b in found], dtype=np.float64)
-        return _ImageWork(msg, t_ns, boxes, classes, scores, decoded)
+            works[k] = work._replace(boxes_px=boxes, classes=classes, scores=scores)
+        return works
 
     def _on_image(self, message: LogMessage, work: _ImageWork) -> list[OutMessage]:
         det = self._image_detections(work.msg, work.t_ns, work.boxes_px, work.classes, work.scores, work.decoded)

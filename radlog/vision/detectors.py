@@ -29,7 +29,7 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -81,6 +81,15 @@ class ImageDetector(Protocol):
     def detect(self, image_bgr: npt.NDArray[np.uint8]) -> list[Box]:
         """Objects in one ``[H, W, 3]`` uint8 BGR image, best first."""
         ...
+
+
+def detect_images(detector: ImageDetector, images_bgr: Sequence[npt.NDArray[np.uint8]]) -> list[list[Box]]:
+    """Each image's boxes: one batched call where the detector has ``detect_many`` (the builtin network), else
+    :meth:`ImageDetector.detect` image by image."""
+    many = getattr(detector, "detect_many", None)
+    if callable(many):
+        return cast("list[list[Box]]", many(images_bgr))
+    return [detector.detect(im) for im in images_bgr]
 
 
 class DecodedImage(NamedTuple):
@@ -345,25 +354,36 @@ class BuiltinDetector:
 
     def detect(self, image_bgr: npt.NDArray[np.uint8]) -> list[Box]:
         """Objects in one BGR image (image px)."""
+        return self.detect_many([image_bgr])[0]
+
+    def detect_many(self, images_bgr: Sequence[npt.NDArray[np.uint8]]) -> list[list[Box]]:
+        """:meth:`detect` of several images, the network run once on all (each image's boxes are the same as
+        alone: :mod:`radlog.models.inference`; a batch of 8 takes ~0.75x the time per image)."""
         import torch
 
         from radlog.models.camera_yolo import CAMERA_CLASSES, decode_raw, letterbox_image
         from radlog.models.inference import nhwc_images_tensor
 
-        img, lb = letterbox_image(np.asarray(image_bgr, dtype=np.uint8))
+        if not images_bgr:
+            return []
+        boxed = [letterbox_image(np.asarray(im, dtype=np.uint8)) for im in images_bgr]
         with torch.inference_mode():
-            out = decode_raw(self.net(nhwc_images_tensor(img)).contiguous(), self._grid)[0].numpy()
+            raw = self.net(nhwc_images_tensor(np.stack([img for img, _ in boxed]))).contiguous()
+            outs = [decode_raw(raw[i : i + 1], self._grid)[0].numpy() for i in range(raw.shape[0])]
         o = self.options
-        return yolo_boxes(
-            out[:4].T,
-            out[4:].T,
-            CAMERA_CLASSES,
-            lb,
-            (image_bgr.shape[1], image_bgr.shape[0]),
-            score_threshold=o.score_threshold,
-            iou_threshold=o.iou_threshold,
-            max_detections=o.max_detections,
-        )
+        return [
+            yolo_boxes(
+                out[:4].T,
+                out[4:].T,
+                CAMERA_CLASSES,
+                lb,
+                (im.shape[1], im.shape[0]),
+                score_threshold=o.score_threshold,
+                iou_threshold=o.iou_threshold,
+                max_detections=o.max_detections,
+            )
+            for out, (_, lb), im in zip(outs, boxed, images_bgr, strict=True)
+        ]
 
 
 # ----------------------------------------------------------------------------------------------- ONNX
@@ -591,6 +611,7 @@ __all__ = [
     "OnnxDetector",
     "OnnxInfo",
     "decode_image",
+    "detect_images",
     "jpeg_size",
     "load_camera_checkpoint",
     "make_detector",
