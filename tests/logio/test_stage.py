@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from radlog.errors import MissingTopicError
+from radlog.errors import LogFormatError, MissingTopicError
 from radlog.logio import Topic, open_log
 from radlog.logio.provenance import parse_chain
 
@@ -194,3 +194,42 @@ def test_prefetch_error_is_raised_in_place_and_leaves_no_output(tmp_path: Path, 
         run_stage(SIZES_SPEC, proc, input=str(golden.GOLDEN_PATH), output=str(out), config=SizesConfig(), prefetch=2)
     assert proc.seen == 2  # the images before the bad one were handled, none after it
     assert not out.exists() and not list(tmp_path.iterdir())
+
+
+class _BatchSizes(_SplitSizes):
+    """:class:`_SplitSizes` as a BatchPrefetchingProcessor: records the batches it is given."""
+
+    def __init__(self, fail_at: int | None = None) -> None:
+        super().__init__(fail_at)
+        self.batches: list[list[int]] = []
+
+    def prefetch_batch(self, messages: Any) -> list[int]:
+        self.batches.append([m.log_time_ns for m in messages])
+        return [self.prefetch(m) for m in messages]
+
+
+def test_batch_prefetch_gets_consumed_messages_in_batches_with_the_same_output(
+    tmp_path: Path, golden: Any, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from radlog.logio import stage
+    from radlog.logio.stage import run_stage
+
+    from .toy_stages import SIZES_SPEC, SizesConfig
+
+    monkeypatch.setattr(stage, "PREFETCH_BATCH", 3)
+    originals, _ = _read(Path(golden.GOLDEN_PATH))
+    images = [m.log_time_ns for m in originals if m.topic == Topic.CAMERA_IMAGE]
+    assert len(images) == 4
+    outs = []
+    for proc in (_SplitSizes(), _BatchSizes()):
+        out = tmp_path / f"{type(proc).__name__}.mcap"
+        run_stage(SIZES_SPEC, proc, input=str(golden.GOLDEN_PATH), output=str(out), config=SizesConfig(), prefetch=2)
+        outs.append([(m.topic, m.log_time_ns, m.data) for m in _read(out)[0]])
+    assert outs[0] == outs[1]  # the same messages, in the same order
+    assert proc.batches == [images[:3], images[3:]]  # only consumed messages, the last batch shorter
+
+    bad = _BatchSizes(fail_at=images[3])
+    out = tmp_path / "bad.mcap"
+    with pytest.raises(LogFormatError, match="does not decode"):
+        run_stage(SIZES_SPEC, bad, input=str(golden.GOLDEN_PATH), output=str(out), config=SizesConfig(), prefetch=2)
+    assert bad.seen == 3 and not out.exists()

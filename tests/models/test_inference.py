@@ -82,3 +82,38 @@ def test_radar_features_inference_form_matches_the_training_form() -> None:
     with torch.inference_mode():
         (e_ref, c_ref), (e, c) = net(crops, scalars), fast(crops, scalars)
     assert torch.allclose(e, e_ref, atol=1e-5) and torch.allclose(c, c_ref, atol=1e-4)
+
+
+@pytest.mark.skipif(not torch.backends.mkldnn.is_available(), reason="torch without oneDNN")  # type: ignore[no-untyped-call]
+@pytest.mark.parametrize("threads", [1, 2])
+def test_an_item_gives_the_same_bits_alone_and_in_any_batch(threads: int) -> None:
+    """torch's own convolutions (a batch of one; on one thread, 1x1 convolutions under 16) differ from oneDNN's in
+    the last bits; the inference form runs every convolution on oneDNN, so batching changes no result of the two
+    detectors (convolutions and element-wise layers only).  The 3D-CNN features also have linear layers, whose
+    GEMM kernels depend on the batch: they run per frame, on the frame's boxes, in every runner."""
+    from radlog.models.radar_features import FeatureGeometry, RadarFeatureNet
+
+    saved = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        geo = YoloGeometry()
+        radar = for_cpu_inference(_trained_like(RadarYoloNet(geo)))
+        camera = for_cpu_inference(_trained_like(CameraYolo.create()))
+        features = for_cpu_inference(_trained_like(RadarFeatureNet(FeatureGeometry())))
+        for net in (radar, camera, features):
+            assert not any(isinstance(m, (torch.nn.Conv2d, torch.nn.Conv3d)) for m in net.modules())
+        gen = torch.Generator().manual_seed(3)
+        x_radar = torch.randn(5, *geo.input_shape, generator=gen).contiguous(memory_format=torch.channels_last)
+        images = np.random.default_rng(4).integers(0, 256, (5, 192, 320, 3), dtype=np.uint8)
+        with torch.inference_mode():
+            runs = {
+                "radar": (lambda s: radar(x_radar[s].contiguous(memory_format=torch.channels_last))),
+                "camera": (lambda s: camera(nhwc_images_tensor(images[s]))),
+            }
+            for name, run in runs.items():
+                whole = run(slice(0, 5))
+                for s in (slice(0, 1), slice(4, 5), slice(1, 3), slice(2, 5)):
+                    assert torch.equal(run(s), whole[s]), (name, s)
+                assert not torch.equal(whole[0], whole[1])
+    finally:
+        torch.set_num_threads(saved)

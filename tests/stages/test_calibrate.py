@@ -57,7 +57,9 @@ def piped(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     run_rad(RadStageConfig(), str(a), str(b), quiet=True)
     run_detect(det_cfg, str(b), str(c), quiet=True)
     run_match(MATCH, str(c), str(m), quiet=True)
-    out: dict[str, Any] = {"cap": cap, "detect": det_cfg, "solve": solve_cfg, "pairs": _pairs(m), "json": None}
+    out: dict[str, Any] = {
+        "cap": cap, "detect": det_cfg, "solve": solve_cfg, "pairs": _pairs(m), "json": None, "rad": b
+    }  # fmt: skip
     try:
         run_solve_log(solve_cfg, str(m), None, json_path=str(d / "piped.json"), quiet=True)
         out["json"] = json.loads((d / "piped.json").read_text())
@@ -90,6 +92,26 @@ def test_calibrate_equals_piped_stages(piped: dict[str, Any], tmp_path: Path) ->
         topics = {m.topic for m in r.messages()}
     assert Topic.RADAR_ADC not in topics and Topic.RADAR_RAD not in topics
     assert {Topic.CALIB_PAIRS, Topic.CALIB_RESULT, Topic.CALIB_EXTRINSIC, Topic.RADAR_DETECTIONS} <= topics
+
+
+def test_batched_detectors_give_each_frame_what_it_gets_alone(piped: dict[str, Any]) -> None:
+    """The detect stage's prefetch of a batch (the radar detector on all its cubes, the builtin camera detector on
+    all its images) gives each message the outputs that it gets on its own, bit for bit."""
+    from radlog.stages.detect import SPEC, DetectStage, DetectStageConfig
+
+    with open_log(str(piped["rad"])) as r:
+        messages = [m for m in r.messages() if m.topic in SPEC.consumes]
+    topics = [m.topic for m in messages]
+    assert topics.count(Topic.RADAR_RAD) >= 8 and topics.count(Topic.CAMERA_IMAGE) >= 8
+    cfg = DetectStageConfig(camera_detector="builtin")
+    batched, alone = DetectStage(cfg, "batched"), DetectStage(cfg, "alone")
+    pre = batched.prefetch_batch(messages)
+    assert sum(len(p.classes) for p in pre if p is not None and hasattr(p, "classes")) > 0  # the images have boxes
+    for m, p in zip(messages, pre, strict=True):
+        got = [(o.topic, o.message.SerializeToString()) for o in batched.on_prefetched(m, p)]
+        want = [(o.topic, o.message.SerializeToString()) for o in alone.on_message(m)]
+        assert got == want, m.topic
+    assert batched.radar_detections == alone.radar_detections > 0
 
 
 @pytest.mark.skipif(not DEFAULT_WEIGHTS.is_file(), reason="no shipped discriminator weights")
