@@ -10,13 +10,13 @@ The third makes an item's output independent of the batch it is in.  ``torch.nn.
 kernel by shape: a batch of one (and, on one thread, a 1x1 convolution of a batch under 16) goes to torch's own
 convolution, larger batches to oneDNN, and the two differ in the last bits.  A stage that batches its frames
 (the detectors run on batches of frames) would then give a frame other numbers than the same stage fed one frame
-at a time, and ``radlog calibrate`` would no longer equal the piped stages exactly.  :class:`OneDnnConv` calls
+at a time, and ``radlog calibrate`` would no longer equal the piped stages exactly.  :func:`onednn_convolutions` calls
 oneDNN for every batch size: the output of a network of convolutions and element-wise layers (the two
 detectors) is bit-identical for a frame alone or in any batch (tests check it), and a batch of eight runs the
 radar detector in ~0.6x and the camera detector in ~0.75x the time per frame of one frame at a time.  Linear
 layers (the 3D-CNN features, the crop embedding) still depend on the batch through their GEMM kernels; those
-networks run per frame on the frame's boxes, the same grouping in every runner.  Where torch has no oneDNN (``torch.backends.mkldnn.is_available()`` is false), the
-convolutions are left as they are.
+networks run per frame on the frame's boxes, the same grouping in every runner.  Where torch has no oneDNN
+(``torch.backends.mkldnn.is_available()`` is false), the convolutions are left as they are.
 """
 
 from __future__ import annotations
