@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -126,20 +126,34 @@ class ImageEmbedder:
 
         A box with no pixels in the image gets a zero vector.
         """
+        return self.embed_many([(image_bgr, boxes_px)])[0]
+
+    def embed_many(
+        self, images: Sequence[tuple[npt.NDArray[np.uint8], npt.ArrayLike]]
+    ) -> list[npt.NDArray[np.float32]]:
+        """:meth:`embed` of several images' boxes, ``(image_bgr, boxes_px)`` each, with the network run once on
+        all the crops (each crop's vector is the same as alone: :mod:`radlog.models.inference`)."""
         import torch
 
         from radlog.models.camera_train import crop_box
         from radlog.models.inference import nhwc_images_tensor
 
-        b = np.asarray(boxes_px, dtype=np.float64).reshape(-1, 4)
-        if len(b) == 0:
-            return np.zeros((0, EMBEDDING_DIM), dtype=np.float32)
-        crops = np.stack([crop_box(image_bgr, box, CROP_PX) for box in b])
+        boxes = [np.asarray(b, dtype=np.float64).reshape(-1, 4) for _, b in images]
+        counts = [len(b) for b in boxes]
+        if sum(counts) == 0:
+            return [np.zeros((0, EMBEDDING_DIM), dtype=np.float32) for _ in images]
+        crops = np.stack(
+            [crop_box(img, box, CROP_PX) for (img, _), bs in zip(images, boxes, strict=True) for box in bs]
+        )
         with torch.inference_mode():
             x = nhwc_images_tensor(crops)
             e: npt.NDArray[np.float32] = self.net.embed(x).numpy().astype(np.float32)  # type: ignore[operator]
-        e[~crops.reshape(len(b), -1).any(axis=1)] = 0.0
-        return e
+        e[~crops.reshape(len(crops), -1).any(axis=1)] = 0.0
+        out, i = [], 0
+        for n in counts:
+            out.append(e[i : i + n])
+            i += n
+        return out
 
 
 # ----------------------------------------------------------------------------------------------- training

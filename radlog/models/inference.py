@@ -1,5 +1,5 @@
 """CPU inference form of radlog's CNNs: batch norms folded into the convolutions, channels-last layout, and
-every convolution on oneDNN.
+every convolution and linear layer on oneDNN.
 
 The first two change the arithmetic only at float rounding level (tests compare the outputs with the training
 form), and on this project's 2-core CPU they take 25-45 % off a forward pass of the camera detector, the radar
@@ -8,15 +8,14 @@ the 3D-CNN radar features.
 
 The third makes an item's output independent of the batch it is in.  ``torch.nn.functional.conv2d`` picks a
 kernel by shape: a batch of one (and, on one thread, a 1x1 convolution of a batch under 16) goes to torch's own
-convolution, larger batches to oneDNN, and the two differ in the last bits.  A stage that batches its frames
-(the detectors run on batches of frames) would then give a frame other numbers than the same stage fed one frame
-at a time, and ``radlog calibrate`` would no longer equal the piped stages exactly.  :func:`onednn_convolutions` calls
-oneDNN for every batch size: the output of a network of convolutions and element-wise layers (the two
-detectors) is bit-identical for a frame alone or in any batch (tests check it), and a batch of eight runs the
-radar detector in ~0.6x and the camera detector in ~0.75x the time per frame of one frame at a time.  Linear
-layers (the 3D-CNN features, the crop embedding) still depend on the batch through their GEMM kernels; those
-networks run per frame on the frame's boxes, the same grouping in every runner.  Where torch has no oneDNN
-(``torch.backends.mkldnn.is_available()`` is false), the convolutions are left as they are.
+convolution, larger batches to oneDNN, and the two differ in the last bits; a ``Linear``'s GEMM kernel depends
+on its number of rows.  A stage that batches its frames (the detectors, the 3D-CNN features and the crop
+embedding run on batches of frames) would then give a frame other numbers than the same stage fed one frame at
+a time, and ``radlog calibrate`` would no longer equal the piped stages exactly.  :func:`onednn_layers` runs
+every convolution and linear layer on oneDNN at every batch size: a frame's outputs are bit-identical alone or
+in any batch (tests check it).  A batch of eight runs the radar detector in ~0.6x and the camera detector in
+~0.75x the time per frame of one frame at a time.  Where torch has no oneDNN
+(``torch.backends.mkldnn.is_available()`` is false), the layers are left as they are.
 """
 
 from __future__ import annotations
@@ -60,7 +59,7 @@ def fuse_batchnorm(model: nn.Module) -> nn.Module:
     return model
 
 
-def _onednn_conv_class() -> type[nn.Module]:
+def _onednn_classes() -> tuple[type[nn.Module], type[nn.Module]]:
     import torch
     from torch import nn
 
@@ -85,19 +84,39 @@ def _onednn_conv_class() -> type[nn.Module]:
         def extra_repr(self) -> str:
             return f"stride={self.stride}, padding={self.padding}, weight={list(self.weight.shape)}"
 
-    return OneDnnConv
+    class OneDnnLinear(nn.Module):
+        """A ``Linear`` as a 1x1 convolution on oneDNN: ``[..., in] -> [..., out]``, the same weights and bias.
+
+        torch's ``Linear`` calls a GEMM whose kernel (and last bits) depends on the number of rows; the
+        convolution's does not."""
+
+        def __init__(self, linear: nn.Linear) -> None:
+            super().__init__()
+            self.weight = nn.Parameter(linear.weight.detach()[:, :, None, None].clone(), requires_grad=False)
+            self.bias = linear.bias
+            self.in_features, self.out_features = int(linear.in_features), int(linear.out_features)
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            rows = x.reshape(-1, self.in_features, 1, 1)
+            y = torch.mkldnn_convolution(rows, self.weight, self.bias, (0, 0), (1, 1), (1, 1), 1)
+            return y.reshape(*x.shape[:-1], self.out_features)
+
+        def extra_repr(self) -> str:
+            return f"in_features={self.in_features}, out_features={self.out_features}"
+
+    return OneDnnConv, OneDnnLinear
 
 
-def onednn_convolutions(model: nn.Module) -> nn.Module:
-    """``model`` with every ``Conv2d`` / ``Conv3d`` of zero padding replaced by an ``OneDnnConv`` (see the module
-    docstring: outputs independent of the batch); unchanged where torch has no oneDNN.  Modifies and returns
-    ``model``."""
+def onednn_layers(model: nn.Module) -> nn.Module:
+    """``model`` with every ``Conv2d`` / ``Conv3d`` of zero padding and every ``Linear`` replaced by a layer that
+    runs on oneDNN at every batch size (see the module docstring: outputs independent of the batch); unchanged
+    where torch has no oneDNN.  Modifies and returns ``model``."""
     import torch
     from torch import nn
 
     if not torch.backends.mkldnn.is_available():  # type: ignore[no-untyped-call]
         return model
-    cls = _onednn_conv_class()
+    conv_cls, linear_cls = _onednn_classes()
     for module in list(model.modules()):
         for name, child in list(module.named_children()):
             if (
@@ -105,13 +124,15 @@ def onednn_convolutions(model: nn.Module) -> nn.Module:
                 and child.padding_mode == "zeros"
                 and not isinstance(child.padding, str)
             ):
-                setattr(module, name, cls(child))
+                setattr(module, name, conv_cls(child))
+            elif isinstance(child, nn.Linear):
+                setattr(module, name, linear_cls(child))
     return model
 
 
 def for_cpu_inference(model: nn.Module) -> nn.Module:
     """``model`` (eval mode) with its batch norms fused, its weights channels-last (2D and 3D convolutions) and its
-    convolutions on oneDNN (:func:`onednn_convolutions`); feed a 2D network :func:`channels_last` inputs.
+    convolutions and linear layers on oneDNN (:func:`onednn_layers`); feed a 2D network :func:`channels_last` inputs.
     Modifies and returns ``model``.
 
     Raises:
@@ -125,7 +146,7 @@ def for_cpu_inference(model: nn.Module) -> nn.Module:
             param.data = param.data.contiguous(memory_format=torch.channels_last)
         elif param.dim() == 5:
             param.data = param.data.contiguous(memory_format=torch.channels_last_3d)
-    return onednn_convolutions(fused)
+    return onednn_layers(fused)
 
 
 def channels_last(x: torch.Tensor) -> torch.Tensor:
@@ -150,4 +171,4 @@ def nhwc_images_tensor(images: npt.NDArray[np.uint8]) -> torch.Tensor:
     return torch.from_numpy(a).permute(0, 3, 1, 2).float().div_(255.0)
 
 
-__all__ = ["channels_last", "for_cpu_inference", "fuse_batchnorm", "nhwc_images_tensor", "onednn_convolutions"]
+__all__ = ["channels_last", "for_cpu_inference", "fuse_batchnorm", "nhwc_images_tensor", "onednn_layers"]

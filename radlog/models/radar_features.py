@@ -16,6 +16,7 @@ The embedding is recorded as ``radar-3dcnn-v1``.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -303,13 +304,33 @@ class RadarFeatureExtractor:
 
         ``pooled``: the cube's :func:`doppler_pooled` power (group ``D // crop_size``) when already computed.
         """
-        n = int(np.shape(bins)[0])
-        if n == 0:
-            return np.zeros((0, self.geo.embedding_dim), np.float32), np.zeros((0, len(CLASSES)), np.float32)
+        return self.features_many([(power, bins, range_m, azimuth_sin, pooled)])[0]
+
+    def features_many(
+        self, cubes: Sequence[tuple[Any, npt.NDArray[np.int64], npt.NDArray[Any], npt.NDArray[Any], Any]]
+    ) -> list[tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]]:
+        """:meth:`features` of several cubes' boxes, ``(power, bins, range_m, azimuth_sin, pooled)`` each, with
+        the network run once on all their crops (each box's result is the same as alone:
+        :mod:`radlog.models.inference`)."""
+        counts = [int(np.shape(c[1])[0]) for c in cubes]
+        empty = (np.zeros((0, self.geo.embedding_dim), np.float32), np.zeros((0, len(CLASSES)), np.float32))
+        if sum(counts) == 0:
+            return [empty for _ in cubes]
         with torch.inference_mode():
-            crops, scal = crop_box(power, bins, range_m, azimuth_sin, self.geo, pooled=pooled)
-            emb, logits = self.model(crops, scal)
-            return emb.numpy().astype(np.float32), torch.softmax(logits, dim=1).numpy().astype(np.float32)
+            made = [
+                crop_box(power, bins, range_m, azimuth_sin, self.geo, pooled=pooled)
+                for (power, bins, range_m, azimuth_sin, pooled), n in zip(cubes, counts, strict=True)
+                if n
+            ]
+            emb_t, logits = self.model(torch.cat([c for c, _ in made]), torch.cat([s for _, s in made]))
+            emb = emb_t.numpy().astype(np.float32)
+            prob = torch.softmax(logits, dim=1).numpy().astype(np.float32)
+        out: list[tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]] = []
+        i = 0
+        for n in counts:
+            out.append((emb[i : i + n], prob[i : i + n]) if n else empty)
+            i += n
+        return out
 
 
 def default_features_path() -> Any:

@@ -314,6 +314,12 @@ class _CubeWork(NamedTuple):
     """yolo: DecodedBoxes of the cube; cfar: its RadarObjects."""
     yolo: bool = False
     """``found`` is the yolo detector's."""
+    objects: Any = None
+    """The cube's RadarObjects, with the 3D-CNN features where they run (set by :meth:`DetectStage._detect_cubes`)."""
+    detector: str = ""
+    """Recorded as RadarDetections.detector."""
+    embedding_name: str = ""
+    """Recorded as RadarDetections.embedding_name."""
 
 
 class _ImageWork(NamedTuple):
@@ -327,6 +333,8 @@ class _ImageWork(NamedTuple):
     scores: npt.NDArray[np.float64]
     decoded: Any
     """radlog.vision.detectors.decode_image's result, or None (imported boxes, none for this image)."""
+    embedding: Any = None
+    """``[N, E]`` the boxes' crop embeddings (set by :meth:`DetectStage._detect_images`)."""
 
 
 class DetectStage:
@@ -397,13 +405,27 @@ class DetectStage:
     def _detect_cubes(self, messages: Sequence[LogMessage]) -> list[_CubeWork]:
         """First half of /radar/rad messages (prefetch thread): decode, power, the detector itself (the yolo
         detector on all of them at once: a cube's boxes do not depend on the batch)."""
+        from radlog.models.radar_dataset import CLASSES
+
         works = [self._prepare_cube(m) for m in messages]
         batch = [i for i, w in enumerate(works) if w.yolo]
         if batch:
             found = self._yolo.predict([works[i].power for i in batch], [works[i].found for i in batch])
             for i, boxes in zip(batch, found, strict=True):
                 works[i] = works[i]._replace(found=boxes)
-        return works
+        # the objects of each cube, then the 3D-CNN features of all their boxes in one network call
+        staged = [self._radar_objects(w) for w in works]
+        todo = [i for i, (_, _, _, crops) in enumerate(staged) if crops is not None]
+        if todo:
+            results = self._features.features_many([staged[i][3] for i in todo])
+            for i, (emb, prob) in zip(todo, results, strict=True):
+                names = tuple(CLASSES[int(k)] for k in np.argmax(prob, axis=1)) if len(prob) else ()
+                objects, name, _, _ = staged[i]
+                staged[i] = (objects._replace(embedding=emb, class_name=names), name, self._features_name(), None)
+        return [
+            w._replace(objects=objects, detector=name, embedding_name=emb_name)
+            for w, (objects, name, emb_name, _) in zip(works, staged, strict=True)
+        ]
 
     def _prepare_cube(self, message: LogMessage) -> _CubeWork:
         """One cube decoded, with its power and pools; ``found`` is its CFAR objects, or (yolo) its pooled power
@@ -453,8 +475,8 @@ class DetectStage:
                 pools[group] = doppler_pooled(power, group)  # the crops' pooling, here rather than after
         return _CubeWork(msg, power, elevation, range_m, azimuth_sin, velocity_mps, pools, found, use_yolo)
 
-    def _radar_objects(self, work: _CubeWork) -> tuple[RadarObjects, str, str]:
-        """Second half (caller's thread): (objects, detector name, embedding name) of one detected cube."""
+    def _radar_objects(self, work: _CubeWork) -> tuple[RadarObjects, str, str, Any]:
+        """(objects, detector name, embedding name, the 3D-CNN features' input or None) of one detected cube."""
         from radlog.radar.cfar import CFAR_EMBEDDING_NAME
 
         power = work.power
@@ -474,9 +496,8 @@ class DetectStage:
             self._features = RadarFeatureExtractor.load(default_features_path())  # on the first fitting cube
         if self._features is not None and (self._features_strict or self._features_fit(power.shape)):
             pool = work.pools.get(max(power.shape[2] // self._features.geo.crop_size, 1))  # when the detector made it
-            objects = self._with_features(objects, power, work.range_m, work.azimuth_sin, pool)
-            emb_name = self._features_name()
-        return objects, name, emb_name
+            return objects, name, emb_name, self._features_input(objects, power, work.range_m, work.azimuth_sin, pool)
+        return objects, name, emb_name, None
 
     def _features_fit(self, shape: tuple[int, ...]) -> bool:
         """auto mode: the shipped features run on cubes of the shape the radar models were trained on."""
@@ -501,20 +522,19 @@ class DetectStage:
 
         return EMBEDDING_NAME
 
-    def _with_features(
-        self,
+    @staticmethod
+    def _features_input(
         objects: RadarObjects,
         power: Any,
         range_m: npt.NDArray[Any],
         azimuth_sin: npt.NDArray[Any],
         pooled: Any = None,
-    ) -> RadarObjects:
-        """The objects with the 3D-CNN embedding and class of their RAD box (a one-cell box where none).
+    ) -> tuple[Any, npt.NDArray[np.int64], npt.NDArray[Any], npt.NDArray[Any], Any]:
+        """What the 3D-CNN features need for the objects' RAD boxes (a one-cell box where none):
+        ``(power, bins, range_m, azimuth_sin, pooled)`` for :meth:`RadarFeatureExtractor.features_many`.
 
         ``pooled``: the cube's Doppler-pooled power for the crops (:func:`radlog.models.radar_features.doppler_pooled`).
         """
-        from radlog.models.radar_dataset import CLASSES
-
         bins = objects.bins[:, :4].copy()
         none = np.any(bins < 0, axis=1)
         if none.any():
@@ -524,9 +544,7 @@ class DetectStage:
             u = objects.xyz_m[:, 0] / np.maximum(objects.range_m, 1e-9)
             a = np.clip(np.round((u - azimuth_sin[0]) / du), 0, len(azimuth_sin) - 1)
             bins[none] = np.stack([r, r, a, a], axis=1)[none].astype(np.int64)
-        emb, prob = self._features.features(power, bins, range_m, azimuth_sin, pooled)
-        names = tuple(CLASSES[int(k)] for k in np.argmax(prob, axis=1)) if len(prob) else ()
-        return objects._replace(embedding=emb, class_name=names)
+        return power, bins, range_m, azimuth_sin, pooled
 
     def on_message(self, message: LogMessage) -> Iterable[OutMessage]:
         """Handle one /radar/rad, /radar/points or /camera/image message (both halves on this thread)."""
@@ -535,16 +553,16 @@ class DetectStage:
     def prefetch(self, message: LogMessage) -> Any:
         """The half of the work that needs no stage state, run ahead on a second thread by ``run_stage``.
 
-        Decoding, the cube's power and the radar detector; the image's decoding and the camera detector.
-        What follows (the 3D-CNN features, the crop embedding, the messages) is :meth:`on_prefetched`'s.
+        Decoding, the cube's power, the radar detector and the 3D-CNN features; the image's decoding, the camera
+        detector and the crop embedding.  What follows (the messages, the counts) is :meth:`on_prefetched`'s.
         """
         return self.prefetch_batch([message])[0]
 
     def prefetch_batch(self, messages: Sequence[LogMessage]) -> list[Any]:
-        """:meth:`prefetch` of several messages, in order: the radar detector runs once on all their cubes and
-        the camera detector once on all their images.  Each message's result is the same as :meth:`prefetch`
-        gives it alone (the networks' outputs do not depend on the batch: :mod:`radlog.models.inference`), so
-        the runners may group the messages as they like."""
+        """:meth:`prefetch` of several messages, in order: the radar detector and the 3D-CNN features run once on
+        all their cubes, the camera detector and the crop embedding once on all their images.  Each message's
+        result is the same as :meth:`prefetch` gives it alone (the networks' outputs do not depend on the batch:
+        :mod:`radlog.models.inference`), so the runners may group the messages as they like."""
         out: list[Any] = [None] * len(messages)
         if self.config.radar_detector != "none":
             cubes = [i for i, m in enumerate(messages) if m.topic == Topic.RADAR_RAD]
@@ -575,7 +593,7 @@ class DetectStage:
         from radlog.logio.timeconv import timestamp_to_ns
 
         msg = work.msg
-        objects, name, emb_name = self._radar_objects(work)
+        objects, name, emb_name = work.objects, work.detector, work.embedding_name
         t_ns = timestamp_to_ns(msg.timestamp) if msg.HasField("timestamp") else message.log_time_ns
         self.radar_frames += 1
         self.radar_detections += objects.count
@@ -632,20 +650,38 @@ class DetectStage:
                 decoded = self._decode(msg, t_ns)
                 boxes, classes, scores = np.zeros((0, 4)), [], np.zeros(0)
             works.append(_ImageWork(msg, t_ns, boxes, classes, scores, decoded))
-        if self._matcher is not None:
-            return works
-        found_all = detect_images(self._image_detector, [w.decoded.bgr for w in works])
-        for k, (work, found) in enumerate(zip(works, found_all, strict=True)):
-            s = work.decoded.scale  # detector px -> full image px (pixel centres at integers)
-            boxes = np.array(
-                [[(v + 0.5) / s - 0.5 for v in (b.x_min, b.y_min, b.x_max, b.y_max)] for b in found], dtype=np.float64
-            ).reshape(-1, 4)
-            classes, scores = [b.class_name for b in found], np.array([b.score for b in found], dtype=np.float64)
-            works[k] = work._replace(boxes_px=boxes, classes=classes, scores=scores)
-        return works
+        if self._matcher is None:
+            found_all = detect_images(self._image_detector, [w.decoded.bgr for w in works])
+            for k, (work, found) in enumerate(zip(works, found_all, strict=True)):
+                s = work.decoded.scale  # detector px -> full image px (pixel centres at integers)
+                boxes = np.array(
+                    [[(v + 0.5) / s - 0.5 for v in (b.x_min, b.y_min, b.x_max, b.y_max)] for b in found],
+                    dtype=np.float64,
+                ).reshape(-1, 4)
+                classes, scores = [b.class_name for b in found], np.array([b.score for b in found], dtype=np.float64)
+                works[k] = work._replace(boxes_px=boxes, classes=classes, scores=scores)
+        return self._with_embeddings(works)
+
+    def _with_embeddings(self, works: list[_ImageWork]) -> list[_ImageWork]:
+        """The works with their boxes' crop embeddings (crop-cnn-v1: one network call for all the images)."""
+        with_boxes = [k for k, w in enumerate(works) if w.decoded is not None and len(w.classes)]
+        crops = []
+        for k in with_boxes:
+            w = works[k]
+            crops.append((w.decoded.bgr, (w.boxes_px + 0.5) * w.decoded.scale - 0.5))  # boxes in the decoded image
+        if self._embedder is not None:
+            embs = self._embedder.embed_many(crops)
+        else:
+            from radlog.vision.crop_embedding import crop_embedding
+
+            embs = [np.stack([crop_embedding(img, b) for b in small]) for img, small in crops]
+        out = list(works)
+        for k, emb in zip(with_boxes, embs, strict=True):
+            out[k] = works[k]._replace(embedding=emb)
+        return out
 
     def _on_image(self, message: LogMessage, work: _ImageWork) -> list[OutMessage]:
-        det = self._image_detections(work.msg, work.t_ns, work.boxes_px, work.classes, work.scores, work.decoded)
+        det = self._image_detections(work)
         labels = [f"{c} {sc:.2f}" for c, sc in zip(work.classes, work.scores, strict=True)]
         self.camera_detections += len(work.classes)
         return [
@@ -663,39 +699,24 @@ class DetectStage:
 
         return decode_image(bytes(msg.data), source=f"{self.source}: {Topic.CAMERA_IMAGE} at {t_ns} ns")
 
-    def _image_detections(
-        self,
-        msg: Any,
-        t_ns: int,
-        boxes_px: npt.NDArray[np.float64],
-        classes: list[str],
-        scores: npt.NDArray[np.float64],
-        decoded: Any,
-    ) -> Any:
-        """radlog.ImageDetections of the boxes (full image px), each with the crop embedding of the config."""
+    def _image_detections(self, work: _ImageWork) -> Any:
+        """radlog.ImageDetections of the work's boxes (full image px), each with its crop embedding."""
         from radlog._proto import ImageDetections_pb2
         from radlog.logio.timeconv import ns_to_timestamp
 
         out = ImageDetections_pb2.ImageDetections(
-            timestamp=ns_to_timestamp(t_ns),
-            frame_id=msg.frame_id or FrameId.CAMERA,
+            timestamp=ns_to_timestamp(work.t_ns),
+            frame_id=work.msg.frame_id or FrameId.CAMERA,
             detector=self._detector_name,
             embedding_name=self.config.camera_embedding,
         )
+        decoded = work.decoded
         if decoded is None:
             return out
         out.image_height, out.image_width = int(decoded.height), int(decoded.width)
-        if len(classes) == 0:
+        if len(work.classes) == 0:
             return out
-        s = decoded.scale
-        small = (boxes_px + 0.5) * s - 0.5  # boxes in the decoded image
-        if self._embedder is not None:
-            emb = self._embedder.embed(decoded.bgr, small)
-        else:
-            from radlog.vision.crop_embedding import crop_embedding
-
-            emb = np.stack([crop_embedding(decoded.bgr, b) for b in small])
-        for box, cls, score, e in zip(boxes_px, classes, scores, emb, strict=True):
+        for box, cls, score, e in zip(work.boxes_px, work.classes, work.scores, work.embedding, strict=True):
             d = out.detections.add()
             d.x_min, d.y_min, d.x_max, d.y_max = (float(v) for v in box)
             d.class_name = cls

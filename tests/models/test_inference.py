@@ -88,9 +88,8 @@ def test_radar_features_inference_form_matches_the_training_form() -> None:
 @pytest.mark.parametrize("threads", [1, 2])
 def test_an_item_gives_the_same_bits_alone_and_in_any_batch(threads: int) -> None:
     """torch's own convolutions (a batch of one; on one thread, 1x1 convolutions under 16) differ from oneDNN's in
-    the last bits; the inference form runs every convolution on oneDNN, so batching changes no result of the two
-    detectors (convolutions and element-wise layers only).  The 3D-CNN features also have linear layers, whose
-    GEMM kernels depend on the batch: they run per frame, on the frame's boxes, in every runner."""
+    the last bits, and a Linear's GEMM depends on its rows; the inference form runs every convolution and linear
+    layer on oneDNN, so batching changes no result."""
     from radlog.models.radar_features import FeatureGeometry, RadarFeatureNet
 
     saved = torch.get_num_threads()
@@ -100,15 +99,21 @@ def test_an_item_gives_the_same_bits_alone_and_in_any_batch(threads: int) -> Non
         radar = for_cpu_inference(_trained_like(RadarYoloNet(geo)))
         camera = for_cpu_inference(_trained_like(CameraYolo.create()))
         features = for_cpu_inference(_trained_like(RadarFeatureNet(FeatureGeometry())))
-        for net in (radar, camera, features):
-            assert not any(isinstance(m, (torch.nn.Conv2d, torch.nn.Conv3d)) for m in net.modules())
+        embedding = for_cpu_inference(_trained_like(create_embedding_net()))
+        for net in (radar, camera, features, embedding):
+            kinds = (torch.nn.Conv2d, torch.nn.Conv3d, torch.nn.Linear)
+            assert not any(isinstance(m, kinds) for m in net.modules())
         gen = torch.Generator().manual_seed(3)
         x_radar = torch.randn(5, *geo.input_shape, generator=gen).contiguous(memory_format=torch.channels_last)
         images = np.random.default_rng(4).integers(0, 256, (5, 192, 320, 3), dtype=np.uint8)
+        crops, scalars = torch.rand(5, 1, 16, 16, 16, generator=gen), torch.rand(5, 4, generator=gen)
+        patches = np.random.default_rng(5).integers(0, 256, (5, 64, 64, 3), dtype=np.uint8)
         with torch.inference_mode():
             runs = {
                 "radar": (lambda s: radar(x_radar[s].contiguous(memory_format=torch.channels_last))),
                 "camera": (lambda s: camera(nhwc_images_tensor(images[s]))),
+                "features": (lambda s: torch.cat(features(crops[s], scalars[s]), dim=1)),
+                "embedding": (lambda s: embedding.embed(nhwc_images_tensor(patches[s]))),  # type: ignore[operator]
             }
             for name, run in runs.items():
                 whole = run(slice(0, 5))
