@@ -516,7 +516,7 @@ def _run_chain_pipelined(
     from contextlib import closing
 
     from radlog.interrupts import check
-    from radlog.logio.stage import run_ahead
+    from radlog.logio.stage import PREFETCH_BATCH, run_ahead
 
     head, tail = stages[:split], stages[split:]
     first = tail[0] if tail else None
@@ -549,9 +549,19 @@ def _run_chain_pipelined(
         consumes = first.consumes
 
         def prefetched() -> Iterator[list[tuple[MemMessage, Any]]]:
+            # the front's batches, joined until they hold PREFETCH_BATCH consumed messages (e.g. the RAD stage's
+            # 8 cubes and the images between them): the networks run once on each joined batch
             try:
-                for batch in batches:  # e.g. the RAD stage's cubes of one batch: their detector runs once
-                    yield list(zip(batch, _prefetch_all(first, batch), strict=True))
+                pending: list[MemMessage] = []
+                consumed = 0
+                for batch in batches:
+                    pending.extend(batch)
+                    consumed += sum(m.topic in consumes for m in batch)
+                    if consumed >= PREFETCH_BATCH:
+                        yield list(zip(pending, _prefetch_all(first, pending), strict=True))
+                        pending, consumed = [], 0
+                if pending:
+                    yield list(zip(pending, _prefetch_all(first, pending), strict=True))
             finally:
                 batches.close()  # closed by the thread that runs this generator: the front thread stops too
 
