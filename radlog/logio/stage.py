@@ -79,14 +79,22 @@ class PrefetchingProcessor(StageProcessor, Protocol):
 
 
 class BatchPrefetchingProcessor(PrefetchingProcessor, Protocol):
-    """A :class:`PrefetchingProcessor` that prefetches several messages in one call (a network on a batch).
+    """A :class:`PrefetchingProcessor` that prefetches several messages in one call (a network on a batch), and
+    may finish a batch's prefetches on the caller's thread in one call too.
 
     ``prefetch_batch(ms)[i]`` must equal ``prefetch(ms[i])`` for every grouping of the messages, so that the
     runners may batch as suits them (:func:`run_stage`: up to :data:`PREFETCH_BATCH` consumed messages).
+    ``complete_batch(ps)`` runs on the caller's thread (it may use the processor's state) on a batch's
+    prefetches, ``None`` for the messages it does not consume, before ``on_prefetched`` gets them; a result it
+    was not given must be completed by ``on_prefetched`` itself, with the same outputs.
     """
 
     def prefetch_batch(self, messages: Sequence[LogMessage]) -> list[Any]:
         """:meth:`prefetch` of each message, in order."""
+        ...
+
+    def complete_batch(self, prefetched: Sequence[Any]) -> list[Any]:
+        """The prefetches made ready for :meth:`on_prefetched`, in order (caller's thread)."""
         ...
 
 
@@ -225,12 +233,12 @@ def run_stage(
                     raise TypeError(f"stage {spec.name}: prefetch needs a PrefetchingProcessor")
                 pre = cast("PrefetchingProcessor", processor)
                 batch_fn = getattr(processor, "prefetch_batch", None)
-                ahead = (
-                    _prefetched_in_batches(messages, batch_fn, consumes, PREFETCH_BATCH)
-                    if callable(batch_fn)
-                    else _prefetched(messages, pre.prefetch, consumes)
-                )
-                items = run_ahead(ahead, prefetch, "radlog-prefetch")
+                if callable(batch_fn):  # whole batches go through the queue: the next one is made meanwhile
+                    batched = _prefetched_in_batches(messages, batch_fn, consumes, PREFETCH_BATCH)
+                    complete = getattr(processor, "complete_batch", None)
+                    items = _flattened(run_ahead(batched, prefetch, "radlog-prefetch"), complete)
+                else:
+                    items = run_ahead(_prefetched(messages, pre.prefetch, consumes), prefetch, "radlog-prefetch")
                 handle = pre.on_prefetched
             else:
                 items = ((m, None) for m in messages)
@@ -270,14 +278,13 @@ def _prefetched_in_batches(
     fn: Callable[[Sequence[LogMessage]], list[Any]],
     topics: frozenset[str],
     size: int,
-) -> Iterator[tuple[LogMessage, Any]]:
-    """:func:`_prefetched` with ``fn`` (a ``prefetch_batch``) called on up to ``size`` consumed messages at once;
-    the messages between them wait with them, so the order is kept."""
+) -> Iterator[list[tuple[LogMessage, Any]]]:
+    """:func:`_prefetched` in lists, with ``fn`` (a ``prefetch_batch``) called on up to ``size`` consumed messages
+    at once; the messages between them wait with them, so the order is kept."""
 
-    def flush(pending: list[LogMessage]) -> Iterator[tuple[LogMessage, Any]]:
+    def flush(pending: list[LogMessage]) -> list[tuple[LogMessage, Any]]:
         results = iter(fn([m for m in pending if m.topic in topics]))
-        for m in pending:
-            yield m, (next(results) if m.topic in topics else None)
+        return [(m, next(results) if m.topic in topics else None) for m in pending]
 
     try:
         pending: list[LogMessage] = []
@@ -287,14 +294,30 @@ def _prefetched_in_batches(
             if m.topic in topics:
                 consumed += 1
                 if consumed == size:
-                    yield from flush(pending)
+                    yield flush(pending)
                     pending, consumed = [], 0
         if pending:
-            yield from flush(pending)
+            yield flush(pending)
     finally:
         close = getattr(messages, "close", None)
         if close is not None:
             close()  # an upstream read-ahead thread stops too
+
+
+def _flattened(
+    batches: Generator[list[tuple[LogMessage, Any]], None, None],
+    complete: Callable[[Sequence[Any]], list[Any]] | None = None,
+) -> Iterator[tuple[LogMessage, Any]]:
+    """The ``(message, prefetched)`` pairs of ``batches``' lists, in order, each list's prefetches first passed
+    through ``complete`` (a ``complete_batch``, on this thread); closing this closes ``batches`` (its thread
+    stops)."""
+    try:
+        for batch in batches:
+            if complete is not None:
+                batch = list(zip((m for m, _ in batch), complete([p for _, p in batch]), strict=True))
+            yield from batch
+    finally:
+        batches.close()
 
 
 def run_ahead(messages: Iterator[_T], depth: int, name: str = "radlog-read-ahead") -> Generator[_T, None, None]:

@@ -408,6 +408,10 @@ class _DetectWithCameraProcess:
             out[i] = r
         return out
 
+    def complete_batch(self, prefetched: Sequence[Any]) -> list[Any]:
+        """The detect stage's completion of the batch (its images' are None: the camera process made theirs)."""
+        return self.detect.complete_batch(prefetched)
+
     def on_prefetched(self, message: Any, prefetched: Any) -> Iterable[OutMessage]:
         if message.topic == Topic.CAMERA_IMAGE:
             return self.on_message(message)
@@ -565,9 +569,12 @@ def _run_chain_pipelined(
             finally:
                 batches.close()  # closed by the thread that runs this generator: the front thread stops too
 
+        complete = getattr(first.processor, "complete_batch", None)
         with closing(run_ahead(prefetched(), queue_size, "radlog-calibrate-prefetch")) as pairs:
             for items in pairs:
                 check()  # a Ctrl-C that Python dropped stops the run here (see radlog.interrupts)
+                if callable(complete):  # the batch's second networks (the features), on this thread
+                    items = list(zip((m for m, _ in items), complete([p for _, p in items]), strict=True))
                 for m, pre in items:  # the first tail stage's work on m was begun by the prefetch thread
                     _push_from(1, [m], tail, keep)
                     if m.topic in consumes:
@@ -593,6 +600,13 @@ def _prefetch_all(stage: ChainStage, msgs: list[MemMessage]) -> list[Any]:
     return out
 
 
+def _complete_all(stage: ChainStage, msgs: list[MemMessage]) -> list[Any]:
+    """:func:`_prefetch_all`, completed by the stage's ``complete_batch`` where it has one (the same thread)."""
+    pre = _prefetch_all(stage, msgs)
+    complete = getattr(stage.processor, "complete_batch", None)
+    return complete(pre) if callable(complete) else pre
+
+
 def _push_from(level: int, msgs: Iterable[MemMessage], stages: list[ChainStage], sink: Any | None) -> None:
     """Push ``msgs`` into ``stages[level:]``; what leaves the last stage goes to ``sink(message)``.
 
@@ -610,7 +624,7 @@ def _push_from(level: int, msgs: Iterable[MemMessage], stages: list[ChainStage],
     batched = callable(getattr(st.processor, "prefetch_batch", None)) and (
         sum(m.topic in st.consumes for m in msgs) > 1
     )
-    pre = _prefetch_all(st, msgs) if batched else None
+    pre = _complete_all(st, msgs) if batched else None
     for i, m in enumerate(msgs):
         _push_from(level + 1, [m], stages, sink)
         if m.topic in st.consumes:

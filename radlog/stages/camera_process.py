@@ -124,15 +124,16 @@ def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: An
         camera, intrinsics = _camera_source(ingest)
         slots = camera_slots(ingest)
 
-        def prefetched() -> Iterator[tuple[int, int, int, MemMessage, Any]]:
+        def prefetched() -> Iterator[list[tuple[int, int, int, MemMessage, Any]]]:
+            """The camera messages in lists of IMAGE_BATCH images (and the messages between), each with its
+            prefetch: the detector runs once on each list (each image's result is the same as alone)."""
             pending: list[tuple[int, int, int, MemMessage]] = []
 
-            def flush() -> Iterator[tuple[int, int, int, MemMessage, Any]]:
-                # the camera detector on IMAGE_BATCH images at once (each image's result is the same as alone)
+            def flush() -> list[tuple[int, int, int, MemMessage, Any]]:
                 results = iter(stage.prefetch_batch([cast(Any, p[3]) for p in pending if p[3].topic == image]))
-                for t_ns, order, k, m in pending:
-                    yield t_ns, order, k, m, (next(results) if m.topic == image else None)
+                out = [(t, order, k, m, next(results) if m.topic == image else None) for t, order, k, m in pending]
                 pending.clear()
+                return out
 
             image = Topic.CAMERA_IMAGE
             images = 0
@@ -140,13 +141,20 @@ def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: An
                 pending.append(item)
                 images += item[3].topic == image
                 if images == IMAGE_BATCH:
-                    yield from flush()
+                    yield flush()
                     images = 0
-            yield from flush()
+            if pending:
+                yield flush()
 
-        for t_ns, order, k, m, pre in run_ahead(
-            prefetched(), 2, "radlog-camera-prefetch"
-        ):  # decode + detector | embedding + messages
+        def completed() -> Iterator[tuple[int, int, int, MemMessage, Any]]:
+            """The prefetched lists, their crop embeddings made (one network call per list), item by item."""
+            for batch in run_ahead(prefetched(), 2, "radlog-camera-prefetch"):
+                done = stage.complete_batch([item[4] for item in batch])
+                for (t_ns, order, k, m, _), pre in zip(batch, done, strict=True):
+                    yield t_ns, order, k, m, pre
+
+        # decoding + the detector on one thread, a list ahead of the embedding, the messages and the pipe here
+        for t_ns, order, k, m, pre in completed():
             outs = [] if m.topic != Topic.CAMERA_IMAGE else list(stage.on_prefetched(cast(Any, m), pre))
             enc = [(o.topic, o.log_time_ns, o.message.SerializeToString()) for o in outs]
             conn.send_bytes(encode_record(Record(t_ns, order, k, m.topic, m.message.SerializeToString(), enc)))

@@ -315,7 +315,8 @@ class _CubeWork(NamedTuple):
     yolo: bool = False
     """``found`` is the yolo detector's."""
     objects: Any = None
-    """The cube's RadarObjects, with the 3D-CNN features where they run (set by :meth:`DetectStage._detect_cubes`)."""
+    """The cube's RadarObjects, with the 3D-CNN features where they run (set by :meth:`DetectStage.complete_batch`;
+    None until then)."""
     detector: str = ""
     """Recorded as RadarDetections.detector."""
     embedding_name: str = ""
@@ -334,7 +335,9 @@ class _ImageWork(NamedTuple):
     decoded: Any
     """radlog.vision.detectors.decode_image's result, or None (imported boxes, none for this image)."""
     embedding: Any = None
-    """``[N, E]`` the boxes' crop embeddings (set by :meth:`DetectStage._detect_images`)."""
+    """``[N, E]`` the boxes' crop embeddings (set by :meth:`DetectStage.complete_batch`)."""
+    complete: bool = False
+    """The embeddings are made (:meth:`DetectStage.complete_batch`)."""
 
 
 class DetectStage:
@@ -405,15 +408,18 @@ class DetectStage:
     def _detect_cubes(self, messages: Sequence[LogMessage]) -> list[_CubeWork]:
         """First half of /radar/rad messages (prefetch thread): decode, power, the detector itself (the yolo
         detector on all of them at once: a cube's boxes do not depend on the batch)."""
-        from radlog.models.radar_dataset import CLASSES
-
         works = [self._prepare_cube(m) for m in messages]
         batch = [i for i, w in enumerate(works) if w.yolo]
         if batch:
             found = self._yolo.predict([works[i].power for i in batch], [works[i].found for i in batch])
             for i, boxes in zip(batch, found, strict=True):
                 works[i] = works[i]._replace(found=boxes)
-        # the objects of each cube, then the 3D-CNN features of all their boxes in one network call
+        return works
+
+    def _complete_cubes(self, works: list[_CubeWork]) -> list[_CubeWork]:
+        """The works with their objects: each cube's, then the 3D-CNN features of all their boxes in one call."""
+        from radlog.models.radar_dataset import CLASSES
+
         staged = [self._radar_objects(w) for w in works]
         todo = [i for i, (_, _, _, crops) in enumerate(staged) if crops is not None]
         if todo:
@@ -553,16 +559,17 @@ class DetectStage:
     def prefetch(self, message: LogMessage) -> Any:
         """The half of the work that needs no stage state, run ahead on a second thread by ``run_stage``.
 
-        Decoding, the cube's power, the radar detector and the 3D-CNN features; the image's decoding, the camera
-        detector and the crop embedding.  What follows (the messages, the counts) is :meth:`on_prefetched`'s.
+        Decoding, the cube's power and the radar detector; the image's decoding and the camera detector.  What
+        follows (the 3D-CNN features, the crop embedding: :meth:`complete_batch`; the messages) is
+        :meth:`on_prefetched`'s.
         """
         return self.prefetch_batch([message])[0]
 
     def prefetch_batch(self, messages: Sequence[LogMessage]) -> list[Any]:
-        """:meth:`prefetch` of several messages, in order: the radar detector and the 3D-CNN features run once on
-        all their cubes, the camera detector and the crop embedding once on all their images.  Each message's
-        result is the same as :meth:`prefetch` gives it alone (the networks' outputs do not depend on the batch:
-        :mod:`radlog.models.inference`), so the runners may group the messages as they like."""
+        """:meth:`prefetch` of several messages, in order: the radar detector runs once on all their cubes, the
+        camera detector once on all their images.  Each message's result is the same as :meth:`prefetch` gives
+        it alone (the networks' outputs do not depend on the batch: :mod:`radlog.models.inference`), so the
+        runners may group the messages as they like."""
         out: list[Any] = [None] * len(messages)
         if self.config.radar_detector != "none":
             cubes = [i for i, m in enumerate(messages) if m.topic == Topic.RADAR_RAD]
@@ -574,8 +581,24 @@ class DetectStage:
                 out[i] = image
         return out
 
+    def complete_batch(self, prefetched: Sequence[Any]) -> list[Any]:
+        """The second networks on a batch of :meth:`prefetch_batch` results (caller's thread, in order): the 3D-CNN
+        features once on all the cubes' boxes, the crop embedding once on all the images' boxes.  None and
+        completed results pass unchanged; :meth:`on_prefetched` completes what was not."""
+        out = list(prefetched)
+        cubes = [i for i, p in enumerate(out) if isinstance(p, _CubeWork) and p.objects is None]
+        for i, work in zip(cubes, self._complete_cubes([out[i] for i in cubes]), strict=True):
+            out[i] = work
+        images = [i for i, p in enumerate(out) if isinstance(p, _ImageWork) and not p.complete]
+        for i, image in zip(images, self._with_embeddings([out[i] for i in images]), strict=True):
+            out[i] = image
+        return out
+
     def on_prefetched(self, message: LogMessage, prefetched: Any) -> Iterable[OutMessage]:
-        """The messages to write for ``message``, given :meth:`prefetch`'s result for it."""
+        """The messages to write for ``message``, given :meth:`prefetch`'s result for it (completed here where
+        :meth:`complete_batch` has not)."""
+        if prefetched is not None:
+            prefetched = self.complete_batch([prefetched])[0]
         if message.topic == Topic.RADAR_RAD:
             return self._on_cube(message, prefetched) if prefetched is not None else []
         if message.topic == Topic.RADAR_POINTS:
@@ -660,7 +683,7 @@ class DetectStage:
                 ).reshape(-1, 4)
                 classes, scores = [b.class_name for b in found], np.array([b.score for b in found], dtype=np.float64)
                 works[k] = work._replace(boxes_px=boxes, classes=classes, scores=scores)
-        return self._with_embeddings(works)
+        return works
 
     def _with_embeddings(self, works: list[_ImageWork]) -> list[_ImageWork]:
         """The works with their boxes' crop embeddings (crop-cnn-v1: one network call for all the images)."""
@@ -675,9 +698,9 @@ class DetectStage:
             from radlog.vision.crop_embedding import crop_embedding
 
             embs = [np.stack([crop_embedding(img, b) for b in small]) for img, small in crops]
-        out = list(works)
+        out = [w._replace(complete=True) for w in works]
         for k, emb in zip(with_boxes, embs, strict=True):
-            out[k] = works[k]._replace(embedding=emb)
+            out[k] = out[k]._replace(embedding=emb)
         return out
 
     def _on_image(self, message: LogMessage, work: _ImageWork) -> list[OutMessage]:

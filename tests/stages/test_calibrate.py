@@ -95,8 +95,9 @@ def test_calibrate_equals_piped_stages(piped: dict[str, Any], tmp_path: Path) ->
 
 
 def test_batched_detectors_give_each_frame_what_it_gets_alone(piped: dict[str, Any]) -> None:
-    """The detect stage's prefetch of a batch (the radar detector on all its cubes, the builtin camera detector on
-    all its images) gives each message the outputs that it gets on its own, bit for bit."""
+    """The detect stage's prefetch and completion of a batch (the radar detector and the 3D-CNN features on all its
+    cubes, the builtin camera detector and the crop embedding on all its images) give each message the outputs
+    that it gets on its own, bit for bit."""
     from radlog.stages.detect import SPEC, DetectStage, DetectStageConfig
 
     with open_log(str(piped["rad"])) as r:
@@ -105,7 +106,8 @@ def test_batched_detectors_give_each_frame_what_it_gets_alone(piped: dict[str, A
     assert topics.count(Topic.RADAR_RAD) >= 8 and topics.count(Topic.CAMERA_IMAGE) >= 8
     cfg = DetectStageConfig(camera_detector="builtin")
     batched, alone = DetectStage(cfg, "batched"), DetectStage(cfg, "alone")
-    pre = batched.prefetch_batch(messages)
+    pre = batched.complete_batch(batched.prefetch_batch(messages))
+    assert all(p.objects is not None for p in pre if p is not None and hasattr(p, "objects"))
     assert sum(len(p.classes) for p in pre if p is not None and hasattr(p, "classes")) > 0  # the images have boxes
     for m, p in zip(messages, pre, strict=True):
         got = [(o.topic, o.message.SerializeToString()) for o in batched.on_prefetched(m, p)]
