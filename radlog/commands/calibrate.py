@@ -99,7 +99,7 @@ def calibrate(
         int,
         typer.Option(
             "--threads",
-            help="2: reading + RAD, the detectors and features, and matching + solving pipelined on three threads "
+            help="2: reading + RAD, the detectors, and features + matching + solving pipelined on three threads "
             "(same result); 1: one thread.",
         ),
     ] = 2,

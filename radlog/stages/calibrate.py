@@ -63,9 +63,9 @@ class CalibrateConfig:
     solve: SolveStageConfig = field(default_factory=default_solve_config)
     """Solver (batch or online); by default every matched pair is used (:func:`default_solve_config`)."""
     threads: int = 2
-    """2: the pipelined chain — reading + RAD, the detect stage's networks (its prefetch: the detectors and the
-    3D-CNN features, on the RAD stage's batches of cubes) and matching + solving on three threads (same results;
-    their Python-level work shares the interpreter lock); 1: the chain on one thread."""
+    """2: the pipelined chain — reading + RAD, the detectors (the detect stage's prefetch, on batches of cubes) and
+    the 3D-CNN features + matching + solving on three threads (same results; their Python-level work shares the
+    interpreter lock); 1: the chain on one thread."""
     camera_process: bool = True
     """Run the camera half of detect (reading and decoding the images, the camera detector, the crop embedding)
     in a child process (:class:`CameraProcess`; same results), when the camera detector runs a network."""

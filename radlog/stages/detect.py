@@ -311,7 +311,8 @@ class _CubeWork(NamedTuple):
     pools: dict[int, Any]
     """Doppler-pooled power by group size (radlog.models.radar_features.doppler_pooled), shared by the models."""
     found: Any
-    """yolo: DecodedBoxes of the cube; cfar: its RadarObjects."""
+    """yolo: DecodedBoxes of the cube (None until :meth:`DetectStage._detect_cubes` runs the detector); cfar: its
+    RadarObjects."""
     yolo: bool = False
     """``found`` is the yolo detector's."""
     objects: Any = None
@@ -411,7 +412,9 @@ class DetectStage:
         works = [self._prepare_cube(m) for m in messages]
         batch = [i for i, w in enumerate(works) if w.yolo]
         if batch:
-            found = self._yolo.predict([works[i].power for i in batch], [works[i].found for i in batch])
+            groups = self._yolo.geo.doppler_groups
+            pooled = [works[i].pools[works[i].power.shape[2] // groups] for i in batch]  # the detector's input
+            found = self._yolo.predict([works[i].power for i in batch], pooled)
             for i, boxes in zip(batch, found, strict=True):
                 works[i] = works[i]._replace(found=boxes)
         return works
@@ -434,8 +437,8 @@ class DetectStage:
         ]
 
     def _prepare_cube(self, message: LogMessage) -> _CubeWork:
-        """One cube decoded, with its power and pools; ``found`` is its CFAR objects, or (yolo) its pooled power
-        for the detector that :meth:`_detect_cubes` runs next."""
+        """One cube decoded, with its power and pools, and its CFAR objects in ``found`` (yolo: None, the
+        detector's boxes come from :meth:`_detect_cubes`)."""
         from radlog.radar.cfar import MagnitudePower, as_power_array, cube_power, detect_cube
         from radlog.stages.rad import cube_header, decode_cube
 
@@ -468,7 +471,7 @@ class DetectStage:
                 raise LogFormatError(f"{self.source}: {Topic.RADAR_RAD} frame {msg.frame_index}: {err}") from err
             group = power.shape[2] // geo.doppler_groups
             pools[group] = doppler_pooled(power, group)  # shared with the features' crops when groups agree
-            found: Any = pools[group]  # the detector's input, replaced by its boxes in _detect_cubes
+            found: Any = None  # the detector's boxes: _detect_cubes runs it on the batch
         else:
             power = as_power_array(power)
             found = detect_cube(power, range_m, azimuth_sin, velocity_mps, self.config.cfar, elevation_rad=elevation)
