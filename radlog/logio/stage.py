@@ -194,7 +194,9 @@ def run_stage(
     intrinsics file).  ``read_ahead`` > 0: a background thread reads (decompresses, CRC-checks) up to that
     many messages ahead of the processor (:func:`run_ahead`), for compute-heavy stages on big messages.
     ``prefetch`` > 0: the processor is a :class:`PrefetchingProcessor`; a further thread runs its ``prefetch``
-    on the consumed messages up to that many ahead of ``on_prefetched`` (the output is the same).
+    on the consumed messages up to that many ahead of ``on_prefetched`` (the output is the same); for a
+    :class:`BatchPrefetchingProcessor`, up to that many batches of :data:`PREFETCH_BATCH` consumed messages,
+    each batch then completed (``complete_batch``) on the caller's thread.
     """
     from radlog.logio.reader import open_log
     from radlog.logio.writer import DEFAULT_CHUNK_SIZE, open_output

@@ -44,8 +44,8 @@ DETECTION_POINT_FIELDS: tuple[str, ...] = ("x", "y", "z", "velocity", "score")
 
 #: Messages read (decompressed, CRC-checked) ahead of the detectors by a second thread (radlog.logio.stage).
 READ_AHEAD: int = 4
-#: Messages decoded and run through the detectors (:meth:`DetectStage.prefetch`) on a third thread, ahead of
-#: the features, embeddings and output messages.
+#: Batches (of radlog.logio.stage.PREFETCH_BATCH consumed messages) decoded and run through the detectors
+#: (:meth:`DetectStage.prefetch_batch`) on a third thread, ahead of the features, embeddings and output messages.
 PREFETCH: int = 2
 
 _ENCODING_NAMES = {1: "magnitude_float16", 2: "db_float16", 3: "complex64"}
