@@ -17,7 +17,9 @@ so that ``radlog --help`` stays fast.
 
 from __future__ import annotations
 
+import atexit
 import functools
+import gc
 import importlib
 import os
 import sys
@@ -179,7 +181,13 @@ def fail(message: str, exit_code: int) -> NoReturn:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Entry point of the ``radlog`` console script."""
+    """Entry point of the ``radlog`` console script.
+
+    At interpreter exit the heap is frozen (``gc.freeze``) before Python tears it down, so that its final garbage
+    collections skip the objects torch and the models left (0.4 -> 0.1 s of exit).  Every command has closed its
+    outputs by then, and Python promises no finalizer of cyclic garbage at exit anyway.
+    """
+    atexit.register(gc.freeze)
     app(args=argv, prog_name="radlog")
 
 
