@@ -20,6 +20,7 @@ in any batch (tests check it).  A batch of eight runs the radar detector in ~0.6
 
 from __future__ import annotations
 
+import functools
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -59,13 +60,16 @@ def fuse_batchnorm(model: nn.Module) -> nn.Module:
     return model
 
 
+@functools.cache
 def _onednn_classes() -> tuple[type[nn.Module], type[nn.Module]]:
+    """The two layer classes, made once (torch is imported lazily, so they are defined at the first call)."""
     import torch
     from torch import nn
 
     class OneDnnConv(nn.Module):
         """A ``Conv2d`` / ``Conv3d`` (zero padding given as numbers) that always runs on oneDNN
-        (``torch.mkldnn_convolution``), whatever the batch size; the same weights, bias and geometry."""
+        (``torch.mkldnn_convolution``, the operator ``conv2d`` itself calls for oneDNN), whatever the batch size;
+        the same weights, bias and geometry."""
 
         def __init__(self, conv: nn.Conv2d | nn.Conv3d) -> None:
             super().__init__()
