@@ -102,6 +102,24 @@ class BatchPrefetchingProcessor(PrefetchingProcessor, Protocol):
 PREFETCH_BATCH = 16
 
 
+def batch_at(items: Sequence[_T], picked: Sequence[bool], fn: Callable[[list[_T]], Sequence[Any]]) -> list[Any]:
+    """``fn`` called once on the ``picked`` items (in order, not at all when none is); its results at their
+    items' places, None at the others."""
+    chosen = [item for item, p in zip(items, picked, strict=True) if p]
+    results = iter(fn(chosen) if chosen else ())
+    return [next(results) if p else None for p in picked]
+
+
+def complete_pairs(
+    pairs: Sequence[tuple[_T, Any]], complete: Callable[[Sequence[Any]], list[Any]] | None
+) -> list[tuple[_T, Any]]:
+    """``(message, prefetched)`` pairs with their prefetches passed through ``complete`` (a ``complete_batch``;
+    None: unchanged)."""
+    if complete is None:
+        return list(pairs)
+    return list(zip((m for m, _ in pairs), complete([p for _, p in pairs]), strict=True))
+
+
 @dataclass
 class FunctionProcessor:
     """A :class:`StageProcessor` from plain functions: ``on_message(msg)`` and optional ``at_end()``."""
@@ -285,8 +303,7 @@ def _prefetched_in_batches(
     at once; the messages between them wait with them, so the order is kept."""
 
     def flush(pending: list[LogMessage]) -> list[tuple[LogMessage, Any]]:
-        results = iter(fn([m for m in pending if m.topic in topics]))
-        return [(m, next(results) if m.topic in topics else None) for m in pending]
+        return list(zip(pending, batch_at(pending, [m.topic in topics for m in pending], fn), strict=True))
 
     try:
         pending: list[LogMessage] = []
@@ -315,9 +332,7 @@ def _flattened(
     stops)."""
     try:
         for batch in batches:
-            if complete is not None:
-                batch = list(zip((m for m, _ in batch), complete([p for _, p in batch]), strict=True))
-            yield from batch
+            yield from complete_pairs(batch, complete)
     finally:
         batches.close()
 
@@ -383,6 +398,8 @@ __all__ = [
     "StageProcessor",
     "StageResult",
     "StageSpec",
+    "batch_at",
+    "complete_pairs",
     "run_ahead",
     "run_stage",
 ]

@@ -396,17 +396,13 @@ class _DetectWithCameraProcess:
 
     def prefetch(self, message: Any) -> Any:
         """The detect stage's prefetch, for what is not made by the camera process."""
-        if message.topic == Topic.CAMERA_IMAGE:
-            return None
-        return self.detect.prefetch(message)
+        return self.prefetch_batch([message])[0]
 
     def prefetch_batch(self, messages: Sequence[Any]) -> list[Any]:
         """The detect stage's batched prefetch of the messages that are not images (None for images)."""
-        take = [i for i, m in enumerate(messages) if m.topic != Topic.CAMERA_IMAGE]
-        out: list[Any] = [None] * len(messages)
-        for i, r in zip(take, self.detect.prefetch_batch([messages[i] for i in take]), strict=True):
-            out[i] = r
-        return out
+        from radlog.logio.stage import batch_at
+
+        return batch_at(messages, [m.topic != Topic.CAMERA_IMAGE for m in messages], self.detect.prefetch_batch)
 
     def complete_batch(self, prefetched: Sequence[Any]) -> list[Any]:
         """The detect stage's completion of the batch (its images' are None: the camera process made theirs)."""
@@ -520,7 +516,7 @@ def _run_chain_pipelined(
     from contextlib import closing
 
     from radlog.interrupts import check
-    from radlog.logio.stage import PREFETCH_BATCH, run_ahead
+    from radlog.logio.stage import PREFETCH_BATCH, complete_pairs, run_ahead
 
     head, tail = stages[:split], stages[split:]
     first = tail[0] if tail else None
@@ -573,8 +569,7 @@ def _run_chain_pipelined(
         with closing(run_ahead(prefetched(), queue_size, "radlog-calibrate-prefetch")) as pairs:
             for items in pairs:
                 check()  # a Ctrl-C that Python dropped stops the run here (see radlog.interrupts)
-                if callable(complete):  # the batch's second networks (the features), on this thread
-                    items = list(zip((m for m, _ in items), complete([p for _, p in items]), strict=True))
+                items = complete_pairs(items, complete)  # the batch's second networks (the features), here
                 for m, pre in items:  # the first tail stage's work on m was begun by the prefetch thread
                     _push_from(1, [m], tail, keep)
                     if m.topic in consumes:
@@ -586,18 +581,15 @@ def _run_chain_pipelined(
 def _prefetch_all(stage: ChainStage, msgs: list[MemMessage]) -> list[Any]:
     """The stage's prefetch of each of ``msgs`` (None for those it does not consume), in one
     ``prefetch_batch`` call where it has one (:class:`~radlog.logio.stage.BatchPrefetchingProcessor`)."""
-    take = [i for i, m in enumerate(msgs) if m.topic in stage.consumes]
-    out: list[Any] = [None] * len(msgs)
-    if not take:
-        return out
+    from radlog.logio.stage import batch_at
+
     batch_fn = getattr(stage.processor, "prefetch_batch", None)
-    if callable(batch_fn):
-        results = batch_fn([msgs[i] for i in take])
-    else:
-        results = [stage.processor.prefetch(msgs[i]) for i in take]
-    for i, r in zip(take, results, strict=True):
-        out[i] = r
-    return out
+    if not callable(batch_fn):
+
+        def batch_fn(ms: list[MemMessage]) -> list[Any]:
+            return [stage.processor.prefetch(m) for m in ms]
+
+    return batch_at(msgs, [m.topic in stage.consumes for m in msgs], batch_fn)
 
 
 def _complete_all(stage: ChainStage, msgs: list[MemMessage]) -> list[Any]:

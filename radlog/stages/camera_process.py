@@ -117,7 +117,7 @@ def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: An
         from radlog.radar.dsp import import_torch
 
         import_torch()
-        from radlog.logio.stage import run_ahead
+        from radlog.logio.stage import batch_at, run_ahead
         from radlog.stages.detect import DetectStage
 
         stage = DetectStage(replace(detect, radar_detector="none"), source)
@@ -130,8 +130,9 @@ def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: An
             pending: list[tuple[int, int, int, MemMessage]] = []
 
             def flush() -> list[tuple[int, int, int, MemMessage, Any]]:
-                results = iter(stage.prefetch_batch([cast(Any, p[3]) for p in pending if p[3].topic == image]))
-                out = [(t, order, k, m, next(results) if m.topic == image else None) for t, order, k, m in pending]
+                msgs = [cast(Any, m) for _, _, _, m in pending]
+                pre = batch_at(msgs, [m.topic == image for m in msgs], stage.prefetch_batch)
+                out = [(*item, p) for item, p in zip(pending, pre, strict=True)]
                 pending.clear()
                 return out
 

@@ -573,28 +573,29 @@ class DetectStage:
         camera detector once on all their images.  Each message's result is the same as :meth:`prefetch` gives
         it alone (the networks' outputs do not depend on the batch: :mod:`radlog.models.inference`), so the
         runners may group the messages as they like."""
-        out: list[Any] = [None] * len(messages)
-        if self.config.radar_detector != "none":
-            cubes = [i for i, m in enumerate(messages) if m.topic == Topic.RADAR_RAD]
-            for i, work in zip(cubes, self._detect_cubes([messages[i] for i in cubes]), strict=True):
-                out[i] = work
-        if self.config.camera_detector != "none":
-            images = [i for i, m in enumerate(messages) if m.topic == Topic.CAMERA_IMAGE]
-            for i, image in zip(images, self._detect_images([messages[i] for i in images]), strict=True):
-                out[i] = image
-        return out
+        from radlog.logio.stage import batch_at
+
+        cfg = self.config
+        cubes = [m.topic == Topic.RADAR_RAD and cfg.radar_detector != "none" for m in messages]
+        images = [m.topic == Topic.CAMERA_IMAGE and cfg.camera_detector != "none" for m in messages]
+        radar = batch_at(messages, cubes, self._detect_cubes)
+        camera = batch_at(messages, images, self._detect_images)
+        return [c if c is not None else r for r, c in zip(radar, camera, strict=True)]
 
     def complete_batch(self, prefetched: Sequence[Any]) -> list[Any]:
         """The second networks on a batch of :meth:`prefetch_batch` results (caller's thread, in order): the 3D-CNN
         features once on all the cubes' boxes, the crop embedding once on all the images' boxes.  None and
         completed results pass unchanged; :meth:`on_prefetched` completes what was not."""
+        from radlog.logio.stage import batch_at
+
+        cubes = [isinstance(p, _CubeWork) and p.objects is None for p in prefetched]
+        images = [isinstance(p, _ImageWork) and not p.complete for p in prefetched]
+        radar = batch_at(prefetched, cubes, self._complete_cubes)
+        camera = batch_at(prefetched, images, self._with_embeddings)
         out = list(prefetched)
-        cubes = [i for i, p in enumerate(out) if isinstance(p, _CubeWork) and p.objects is None]
-        for i, work in zip(cubes, self._complete_cubes([out[i] for i in cubes]), strict=True):
-            out[i] = work
-        images = [i for i, p in enumerate(out) if isinstance(p, _ImageWork) and not p.complete]
-        for i, image in zip(images, self._with_embeddings([out[i] for i in images]), strict=True):
-            out[i] = image
+        for k, (cube, image) in enumerate(zip(radar, camera, strict=True)):
+            if cube is not None or image is not None:
+                out[k] = cube if cube is not None else image
         return out
 
     def on_prefetched(self, message: LogMessage, prefetched: Any) -> Iterable[OutMessage]:
