@@ -336,6 +336,27 @@ class DetectorOptions:
     threads: int = 1
     """torch CPU threads (builtin; 1 is fastest on a busy 2-core CPU)."""
 
+    def boxes(
+        self,
+        cxcywh: npt.NDArray[np.float64],
+        class_scores: npt.NDArray[np.float64],
+        names: Sequence[str],
+        lb: Letterbox,
+        image_size: tuple[int, int],
+    ) -> list[Box]:
+        """:func:`yolo_boxes` of one image's candidates under these thresholds."""
+        return yolo_boxes(
+            cxcywh,
+            class_scores,
+            names,
+            lb,
+            image_size,
+            score_threshold=self.score_threshold,
+            iou_threshold=self.iou_threshold,
+            max_detections=self.max_detections,
+            keep_other_classes=self.keep_other_classes,
+        )
+
 
 class BuiltinDetector:
     """radlog's own network (see :mod:`radlog.models.camera_yolo`)."""
@@ -370,18 +391,8 @@ class BuiltinDetector:
         with torch.inference_mode():
             raw = self.net(nhwc_images_tensor(np.stack([img for img, _ in boxed]))).contiguous()
             outs = [decode_raw(raw[i : i + 1], self._grid)[0].numpy() for i in range(raw.shape[0])]
-        o = self.options
         return [
-            yolo_boxes(
-                out[:4].T,
-                out[4:].T,
-                CAMERA_CLASSES,
-                lb,
-                (im.shape[1], im.shape[0]),
-                score_threshold=o.score_threshold,
-                iou_threshold=o.iou_threshold,
-                max_detections=o.max_detections,
-            )
+            self.options.boxes(out[:4].T, out[4:].T, CAMERA_CLASSES, lb, (im.shape[1], im.shape[0]))
             for out, (_, lb), im in zip(outs, boxed, images_bgr, strict=True)
         ]
 
@@ -565,18 +576,7 @@ class OnnxDetector:
                     "one name per line, or 'names' metadata)"
                 )
             names = list(COCO_CLASSES)
-        o = self.options
-        return yolo_boxes(
-            cxcywh,
-            scores,
-            names,
-            lb,
-            (image_bgr.shape[1], image_bgr.shape[0]),
-            score_threshold=o.score_threshold,
-            iou_threshold=o.iou_threshold,
-            max_detections=o.max_detections,
-            keep_other_classes=o.keep_other_classes,
-        )
+        return self.options.boxes(cxcywh, scores, names, lb, (image_bgr.shape[1], image_bgr.shape[0]))
 
 
 def make_detector(spec: str, options: DetectorOptions | None = None) -> ImageDetector:
