@@ -233,3 +233,18 @@ def test_batch_prefetch_gets_consumed_messages_in_batches_with_the_same_output(
     with pytest.raises(LogFormatError, match="does not decode"):
         run_stage(SIZES_SPEC, bad, input=str(golden.GOLDEN_PATH), output=str(out), config=SizesConfig(), prefetch=2)
     assert bad.seen == 3 and not out.exists()
+
+
+def test_batch_at_runs_once_on_the_picked_items_and_puts_results_in_place() -> None:
+    from radlog.logio.stage import batch_at
+
+    calls: list[list[str]] = []
+
+    def upper(items: list[str]) -> list[str]:
+        calls.append(items)
+        return [s.upper() for s in items]
+
+    assert batch_at(["a", "b", "c", "d"], [True, False, True, False], upper) == ["A", None, "C", None]
+    assert calls == [["a", "c"]]
+    assert batch_at(["a", "b"], [False, False], upper) == [None, None]
+    assert calls == [["a", "c"]]  # no call without a picked item
