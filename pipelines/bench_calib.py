@@ -20,7 +20,10 @@ For each evaluation seed (default 0; evaluation seeds are 0–99, the discrimina
    and two scoring-only diagnostics of which side of the correspondences limits the accuracy: the solve of the
    correctly matched pairs with their radar points, or their pixels, replaced by the truth (``oracle_correct_pairs``),
    and the median residual under the true extrinsic per class and range bin (``residual_bias_under_truth``), with
-   the seeds' pooled medians printed at the end.
+   the seeds' pooled medians printed at the end; and the floor that the pairs' noise alone sets
+   (``independent_noise``): the solve with each correspondence's residual under the truth given a random sign of
+   its own, which keeps the noise's magnitudes and drops every correlation between pairs, over the minute and,
+   as the online test sees it, over 10 s windows (a rotation-only fit about the truth), summarised at the end.
 
 Usage: ``python pipelines/bench_calib.py --seeds 0 --seconds 60 --work /tmp/bench_calib [--json out.json]``
 """
@@ -105,6 +108,84 @@ def _oracle(pts, uv, centres, R_gt, t_gt, intr, solver_cfg, sigmas=None) -> dict
             "translation_error_cm": 100 * translation_error_m(sol.t_camera_radar_m, t_gt),
         }
     return out
+
+
+#: Random sign draws of the independent-noise diagnostic (:func:`_independent_noise`).
+INDEPENDENT_NOISE_DRAWS = 4
+
+#: Window length (s) of its short-window part: the online test's target is a jump found within 10 s.
+INDEPENDENT_NOISE_WINDOW_S = 10.0
+
+
+def _independent_noise(df, R_gt, t_gt, intr, solve_cfg, draws: int, window_s: float) -> dict[str, Any]:  # type: ignore[no-untyped-def]  # noqa: N803
+    """Scoring-only diagnostic: the floor that the pairs' noise alone sets on the solve, against what the pairs
+    give as they are.
+
+    Each correspondence's residual under the true extrinsic, ``r = π(T_gt · p) − uv``, gets a random sign of its
+    own (``uv' = π(T_gt · p) − s · r``, ``s = ±1``). The noise keeps every magnitude and its heavy tail (false
+    matches included), but loses every correlation between pairs (the offsets that one object's pairs share
+    for seconds, as its scattering centre and silhouette wander) and every skew. The solve of ``uv'`` is what
+    the per-pair noise alone allows this solver (``draws`` draws); the solve of the measured ``uv`` is what the
+    pairs allow.
+
+    The same over the log's disjoint windows of ``window_s`` (a last window under 90 % of that left out), as
+    the online test sees them: a rotation-only fit (:func:`radlog.calib.online.fit_rotation`, the online
+    test's block fit) about the true pose, whose ``δω`` (camera x, y, z) is then the window's rotation error,
+    for the measured pixels and for the first draw.
+    """
+    import polars as pl
+
+    from radlog.calib.online import fit_rotation
+    from radlog.calib.pairs_table import pairs_arrays
+    from radlog.errors import RadlogError
+    from radlog.geometry.metrics import rotation_error_deg, translation_error_m
+    from radlog.stages.solve import solve_table
+
+    pts = np.column_stack([df["radar_x"].to_numpy(), df["radar_y"].to_numpy(), df["radar_z"].to_numpy()])
+    uv = np.column_stack([df["u"].to_numpy(), df["v"].to_numpy()])
+    sigmas = pairs_arrays(df).sigmas
+    proj = _project(pts, R_gt, t_gt, intr)
+    rng = np.random.default_rng(0)
+    signs = rng.choice([-1.0, 1.0], size=(draws, len(df), 1))
+
+    def errors(pixels: np.ndarray) -> tuple[float, float] | None:
+        table = df.with_columns(pl.Series("u", pixels[:, 0]), pl.Series("v", pixels[:, 1]))
+        try:
+            sol = solve_table(table, intr, solve_cfg, source="independent-noise diagnostic").solution
+        except RadlogError:
+            return None
+        return rotation_error_deg(sol.R_camera_radar, R_gt), 100 * translation_error_m(sol.t_camera_radar_m, t_gt)
+
+    def window_error(rows: np.ndarray, pixels: np.ndarray) -> list[float] | None:
+        try:
+            fit = fit_rotation(
+                pts[rows], pixels[rows], intr, R_gt, t_gt, solve_cfg.solver,
+                sigmas=None if sigmas is None else sigmas[rows],
+            )  # fmt: skip
+        except RadlogError:
+            return None
+        return [float(v) for v in np.degrees(fit.delta_rotvec_rad)]
+
+    indep = [e for e in (errors(proj - s * (proj - uv)) for s in signs) if e is not None]
+    t_s = (df["radar_time_ns"].to_numpy() - int(df["radar_time_ns"].min())) * 1e-9
+    measured_w: list[list[float]] = []
+    indep_w: list[list[float]] = []
+    for k in range(int(np.ceil(t_s.max() / window_s))):
+        rows = np.flatnonzero((t_s >= k * window_s) & (t_s < (k + 1) * window_s))
+        if rows.size == 0 or t_s[rows].max() - k * window_s < 0.9 * window_s:
+            continue  # the log's end: a window much shorter than the others
+        measured, drawn = window_error(rows, uv), window_error(rows, proj - signs[0] * (proj - uv))
+        if measured is not None and drawn is not None:
+            measured_w.append(measured)
+            indep_w.append(drawn)
+    return {
+        "draws": draws,
+        "independent_rotation_deg": [e[0] for e in indep],
+        "independent_translation_cm": [e[1] for e in indep],
+        "window_s": window_s,
+        "window_rotation_deg_measured": measured_w,
+        "window_rotation_deg_independent": indep_w,
+    }
 
 
 #: Horizontal-range bins (m) of the residual-bias diagnostic (:func:`_residual_bias`).
@@ -231,6 +312,9 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         SolverConfig(sampling="all"),
         None if args.no_pair_sigmas else pairs_arrays(df).sigmas,
     )
+    independent = _independent_noise(
+        df, R_gt, t_gt, intr, cfg.solve, INDEPENDENT_NOISE_DRAWS, INDEPENDENT_NOISE_WINDOW_S
+    )
     # the time offset, estimated from the same pairs; in the solver's convention (radlog.geometry.pnp) the pairs'
     # residual offset is the match stage's prior minus the camera clock's true offset from the radar clock
     dt_true_s = cfg.match.time_offset_s - float(gt["time_offset_s"])
@@ -274,6 +358,7 @@ def bench_seed(seed: int, args: argparse.Namespace) -> dict:
         "opencv": cv,
         "oracle_correct_pairs": oracle,
         "residual_bias_under_truth": bias,
+        "independent_noise": independent,
         "time_offset": time_offset,
         "uncertainty": ext.get("uncertainty"),
         "coverage": coverage,
@@ -330,6 +415,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{r['calibrate_wall_s']:.1f} |")  # fmt: skip
     _print_coverage(results)
     _print_bias(results)
+    _print_independent(results)
     if args.json:
         Path(args.json).write_text(json.dumps(results, indent=2) + "\n")
     return 0
@@ -365,6 +451,38 @@ def _print_bias(results: list[dict[str, Any]]) -> None:
         pairs = sum(b["pairs"] for b in bs)
         print(f"  {name:8s} {lo:4.0f}-{hi:<4.0f} m: du {du:+5.1f} px, dv {dv:+5.1f} px "
               f"(v > 0 in {pos} of {len(bs)} seeds; {pairs} pairs)")  # fmt: skip
+
+
+def _print_independent(results: list[dict[str, Any]]) -> None:
+    """The independent-noise diagnostic over the seeds: the mean errors of the pairs as measured and with their
+    residuals under the truth given independent signs, over the whole log and over the short windows."""
+    got = [r["independent_noise"] for r in results if r.get("independent_noise", {}).get("independent_rotation_deg")]
+    if not got:
+        return
+    rot = np.mean([r["rotation_error_deg"] for r in results])
+    trans = np.mean([r["translation_error_cm"] for r in results])
+    i_rot = np.mean([np.mean(g["independent_rotation_deg"]) for g in got])
+    i_trans = np.mean([np.mean(g["independent_translation_cm"]) for g in got])
+    print(f"independent noise (residuals under the truth with random signs, {got[0]['draws']} draws): "
+          f"rotation {i_rot:.3f} deg, translation {i_trans:.2f} cm; "
+          f"as measured {rot:.3f} deg, {trans:.2f} cm")  # fmt: skip
+
+    def scatter(key: str) -> np.ndarray:
+        """``[W, 3]`` each window's δω minus its log's mean δω: what the online test, which compares a block with
+        a reference from the same log, has to tell a jump from."""
+        per_log = [np.asarray(g[key], dtype=np.float64).reshape(-1, 3) for g in got]
+        return np.concatenate([w - w.mean(axis=0) for w in per_log if len(w) > 1] or [np.zeros((0, 3))])
+
+    def spread(a: np.ndarray) -> str:
+        rms = np.sqrt(np.mean(a**2, axis=0))
+        robust = 1.4826 * np.median(np.abs(a - np.median(a, axis=0)), axis=0)
+        return "RMS " + " / ".join(f"{v:.3f}" for v in rms) + ", robust 1σ " + " / ".join(f"{v:.3f}" for v in robust)
+
+    meas, ind = scatter("window_rotation_deg_measured"), scatter("window_rotation_deg_independent")
+    if len(meas):
+        print(f"  {got[0]['window_s']:g} s windows ({len(meas)}), rotation-only fit about the truth, scatter about"
+              f" each log's mean, about camera x / y / z (deg): as measured {spread(meas)}; with independent noise "
+              f"{spread(ind)}")  # fmt: skip
 
 
 if __name__ == "__main__":
