@@ -39,9 +39,10 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
+from bench_calib import BIAS_RANGE_BINS_M, _project  # the sibling script (pipelines/ is on the path when run)
 
-#: Range bins (m) of the per-range oracles (as ``bench_calib.py``'s residual-bias diagnostic).
-RANGE_BINS_M = np.array([0.0, 8.0, 12.0, 16.0, 20.0, 30.0, 100.0])
+#: Range bins (m) of the per-range oracles: those of ``bench_calib.py``'s residual-bias diagnostic.
+RANGE_BINS_M = np.asarray(BIAS_RANGE_BINS_M)
 
 #: Random sign draws of the independent-noise row.
 DRAWS = 4
@@ -64,12 +65,6 @@ class SeedData(NamedTuple):
     residual: np.ndarray  # [N, 2] π(T_gt · p) − uv (px)
     range_bin: np.ndarray  # [N] index into RANGE_BINS_M
     cls: np.ndarray  # [N] class names
-
-
-def _project(points: np.ndarray, R: np.ndarray, t: np.ndarray, intr: Any) -> np.ndarray:  # noqa: N803
-    from radlog.vision.camera import project_points
-
-    return project_points(points @ R.T + t, intr).uv_px
 
 
 def _labels(path: Path) -> dict[int, list[dict[str, Any]]]:
