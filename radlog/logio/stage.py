@@ -110,6 +110,22 @@ def batch_at(items: Sequence[_T], picked: Sequence[bool], fn: Callable[[list[_T]
     return [next(results) if p else None for p in picked]
 
 
+def counted_groups(items: Iterable[_T], counts: Callable[[_T], bool], size: int) -> Iterator[list[_T]]:
+    """``items`` in consecutive lists, each closed at its ``size``-th item that ``counts`` (the items between wait
+    with them, so the order is kept); the last list holds the rest."""
+    group: list[_T] = []
+    counted = 0
+    for item in items:
+        group.append(item)
+        if counts(item):
+            counted += 1
+            if counted == size:
+                yield group
+                group, counted = [], 0
+    if group:
+        yield group
+
+
 def complete_pairs(
     pairs: Sequence[tuple[_T, Any]], complete: Callable[[Sequence[Any]], list[Any]] | None
 ) -> list[tuple[_T, Any]]:
@@ -302,21 +318,9 @@ def _prefetched_in_batches(
     """:func:`_prefetched` in lists, with ``fn`` (a ``prefetch_batch``) called on up to ``size`` consumed messages
     at once; the messages between them wait with them, so the order is kept."""
 
-    def flush(pending: list[LogMessage]) -> list[tuple[LogMessage, Any]]:
-        return list(zip(pending, batch_at(pending, [m.topic in topics for m in pending], fn), strict=True))
-
     try:
-        pending: list[LogMessage] = []
-        consumed = 0
-        for m in messages:
-            pending.append(m)
-            if m.topic in topics:
-                consumed += 1
-                if consumed == size:
-                    yield flush(pending)
-                    pending, consumed = [], 0
-        if pending:
-            yield flush(pending)
+        for group in counted_groups(messages, lambda m: m.topic in topics, size):
+            yield list(zip(group, batch_at(group, [m.topic in topics for m in group], fn), strict=True))
     finally:
         close = getattr(messages, "close", None)
         if close is not None:
@@ -400,6 +404,7 @@ __all__ = [
     "StageSpec",
     "batch_at",
     "complete_pairs",
+    "counted_groups",
     "run_ahead",
     "run_stage",
 ]

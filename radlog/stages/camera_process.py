@@ -117,7 +117,7 @@ def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: An
         from radlog.radar.dsp import import_torch
 
         import_torch()
-        from radlog.logio.stage import batch_at, run_ahead
+        from radlog.logio.stage import batch_at, counted_groups, run_ahead
         from radlog.stages.detect import DetectStage
 
         stage = DetectStage(replace(detect, radar_detector="none"), source)
@@ -127,25 +127,11 @@ def serve(ingest: IngestConfig, detect: DetectStageConfig, source: str, conn: An
         def prefetched() -> Iterator[list[tuple[int, int, int, MemMessage, Any]]]:
             """The camera messages in lists of IMAGE_BATCH images (and the messages between), each with its
             prefetch: the detector runs once on each list (each image's result is the same as alone)."""
-            pending: list[tuple[int, int, int, MemMessage]] = []
-
-            def flush() -> list[tuple[int, int, int, MemMessage, Any]]:
-                msgs = [cast(Any, m) for _, _, _, m in pending]
-                pre = batch_at(msgs, [m.topic == image for m in msgs], stage.prefetch_batch)
-                out = [(*item, p) for item, p in zip(pending, pre, strict=True)]
-                pending.clear()
-                return out
-
-            image = Topic.CAMERA_IMAGE
-            images = 0
-            for item in camera_messages(ingest, camera, intrinsics, slots):
-                pending.append(item)
-                images += item[3].topic == image
-                if images == IMAGE_BATCH:
-                    yield flush()
-                    images = 0
-            if pending:
-                yield flush()
+            items = camera_messages(ingest, camera, intrinsics, slots)
+            for group in counted_groups(items, lambda item: item[3].topic == Topic.CAMERA_IMAGE, IMAGE_BATCH):
+                msgs = [cast(Any, m) for _, _, _, m in group]
+                pre = batch_at(msgs, [m.topic == Topic.CAMERA_IMAGE for m in msgs], stage.prefetch_batch)
+                yield [(*item, p) for item, p in zip(group, pre, strict=True)]
 
         def completed() -> Iterator[tuple[int, int, int, MemMessage, Any]]:
             """The prefetched lists, their crop embeddings made (one network call per list), item by item."""

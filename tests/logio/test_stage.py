@@ -248,3 +248,13 @@ def test_batch_at_runs_once_on_the_picked_items_and_puts_results_in_place() -> N
     assert calls == [["a", "c"]]
     assert batch_at(["a", "b"], [False, False], upper) == [None, None]
     assert calls == [["a", "c"]]  # no call without a picked item
+
+
+def test_counted_groups_close_at_every_nth_counted_item_and_keep_the_order() -> None:
+    from radlog.logio.stage import counted_groups
+
+    items = ["x", "A", "y", "B", "C", "z", "D"]
+    groups = list(counted_groups(items, str.isupper, 2))
+    assert groups == [["x", "A", "y", "B"], ["C", "z", "D"]]
+    assert list(counted_groups(["A", "B", "c"], str.isupper, 2)) == [["A", "B"], ["c"]]  # the rest: a last list
+    assert list(counted_groups([], str.isupper, 2)) == []
