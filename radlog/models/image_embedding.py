@@ -149,11 +149,7 @@ class ImageEmbedder:
             x = nhwc_images_tensor(crops)
             e: npt.NDArray[np.float32] = self.net.embed(x).numpy().astype(np.float32)  # type: ignore[operator]
         e[~crops.reshape(len(crops), -1).any(axis=1)] = 0.0
-        out, i = [], 0
-        for n in counts:
-            out.append(e[i : i + n])
-            i += n
-        return out
+        return np.split(e, np.cumsum(counts)[:-1])
 
 
 # ----------------------------------------------------------------------------------------------- training

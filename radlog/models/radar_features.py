@@ -325,12 +325,8 @@ class RadarFeatureExtractor:
             emb_t, logits = self.model(torch.cat([c for c, _ in made]), torch.cat([s for _, s in made]))
             emb = emb_t.numpy().astype(np.float32)
             prob = torch.softmax(logits, dim=1).numpy().astype(np.float32)
-        out: list[tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]] = []
-        i = 0
-        for n in counts:
-            out.append((emb[i : i + n], prob[i : i + n]) if n else empty)
-            i += n
-        return out
+        cuts = np.cumsum(counts)[:-1]
+        return list(zip(np.split(emb, cuts), np.split(prob, cuts), strict=True))
 
 
 def default_features_path() -> Any:
